@@ -55,6 +55,27 @@ def test_pressure_on_a_closed_surface_has_no_resultant(rng):
     assert np.isclose((f * dx).sum() * 2, 1e5 * dV, rtol=1e-6)
 
 
+def test_pressure_step_force_stays_bounded_for_round_off_sized_steps(rng):
+    """The discrete-gradient correction divides the miss p dV - f.Delta by |Delta|^2.  A
+    step of round-off size (a body at rest whose prescribed nodes move by 1e-17 m) must
+    give the midpoint force, not round-off amplified by 1e34 (found when a pressed tire
+    at rest failed its first time step)."""
+    X, c = sphere(1.0, 3)
+    model = ShellModel(X, c, Section(0.01, Isotropic(1e6, 0.3)))
+    Xr, D, _ = random_state(model, rng, pos_amp=0.1)
+    pr = Pressure(model, 2.5e5)
+    f_mid = pr.force(model, Xr, D, 1.0)
+    X1 = Xr.copy()
+    X1[:5] += 5e-17 * rng.normal(size=(5, 3))
+    f = pr.force_step(model, Xr, D, X1, D, 1.0, 1e-4)
+    assert np.abs(f - f_mid).max() < 1e-9 * np.abs(f_mid).max()
+    # a real step still gets the exact discrete gradient: f . Delta = p (V1 - V0)
+    X1 = Xr + 1e-3 * rng.normal(size=Xr.shape)
+    f = pr.force_step(model, Xr, D, X1, D, 1.0, 1e-4)
+    dV = enclosed_volume(X1, c) - enclosed_volume(Xr, c)
+    assert np.isclose(float(np.sum(f[:, :3] * (X1 - Xr))), 2.5e5 * dV, rtol=1e-10)
+
+
 def test_enclosed_volume_of_sphere_converges():
     """The inscribed bilinear surface misses the sphere's volume at second order."""
     ns = np.array([4, 8, 16])

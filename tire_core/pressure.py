@@ -178,9 +178,15 @@ class Pressure:
         p = self._p(lam)
         if p == 0.0:
             return f6
-        dV = self.volume(X1) - self.volume(X0)
+        V1, V0 = self.volume(X1), self.volume(X0)
         Dx = X1 - X0
-        miss = p * dV - float(np.sum(f6[:, :3] * Dx))
+        work = f6[:, :3] * Dx
+        miss = p * (V1 - V0) - float(np.sum(work))
+        # below the round-off of p (V1 - V0) and of f . Delta the miss is noise, and
+        # dividing it by |Delta|^2 would amplify it without bound as Delta -> 0
+        eps = np.finfo(float).eps
+        if abs(miss) <= 8.0 * eps * (abs(p) * (abs(V1) + abs(V0)) + float(np.abs(work).sum())):
+            return f6
         # rigid motions at the midpoint: 3 translations, 3 rotations about the centroid
         nodes = self._nodes
         c = Xm[nodes].mean(axis=0)
