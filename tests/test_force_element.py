@@ -1,0 +1,145 @@
+"""The tire as a force element driven by the rim pose (tire_core.force_element): static
+start, communication steps, state copy and serialization, failures (issue 5, the part
+below the FMU)."""
+import numpy as np
+import pytest
+
+from tire_core.errors import ConvergenceError, ModelError
+from tire_core.experiments import inflate, lowest_point, press
+from tire_core.force_element import TireForceElement, state_from_bytes, state_to_bytes
+from tire_core.rotation import quat_from_rotvec
+from tire_core.tire import build_tire
+
+DEFLECTION = 0.02
+
+
+@pytest.fixture(scope="module")
+def tire():
+    return build_tire(n_around=32, n_across=8)
+
+
+@pytest.fixture(scope="module")
+def first_contact(tire):
+    """Rim height at which the inflated tire first touches flat ground at z = 0."""
+    return -float(lowest_point(tire, inflate(tire, 2.5e5).state)[2])
+
+
+def rolling(R0, z, v=2.0):
+    """Rim inputs for rolling at speed v with the spin of an effective radius R0 - d/3."""
+    omega = v / (R0 - DEFLECTION / 3)
+    return [0.0, 0.0, z], [1.0, 0.0, 0.0, 0.0], [v, 0.0, 0.0], [0.0, omega, 0.0]
+
+
+def test_static_start_matches_the_standalone_press_down(tire, first_contact):
+    """The rim force after initialization at a rim height equals the static press-down
+    of tire_core.experiments.press to the same deflection, and stays there at rest."""
+    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=3)
+    fe = TireForceElement(tire, gravity=0.0).initialize([0.0, 0.0, first_contact - DEFLECTION])
+    Fz = fe.outputs["force"][2]
+    assert Fz == pytest.approx(ref.force[-1, 2], rel=1e-4)
+    assert fe.outputs["contact_force"][2] == pytest.approx(Fz, rel=1e-6)
+    assert fe.outputs["deflection"] == pytest.approx(fe.unloaded_radius - first_contact + DEFLECTION)
+    for _ in range(3):
+        out = fe.advance(1e-3, [0.0, 0.0, first_contact - DEFLECTION], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    assert out["force"][2] == pytest.approx(Fz, rel=1e-6)
+    assert abs(out["force"][0]) < 1e-6 * Fz
+
+
+def test_a_rim_above_the_road_starts_in_the_air_and_falls(tire, first_contact):
+    """No contact: no rim force at the start; with gravity the free tire pulls the rim
+    down by its weight once the beads are held (here the rim is held still)."""
+    fe = TireForceElement(tire).initialize([0.0, 0.0, first_contact + 0.05])
+    assert fe.outputs["contact_points"] == 0
+    assert np.all(fe.outputs["force"] == 0.0)
+    out = fe.advance(2e-3, [0.0, 0.0, first_contact + 0.05], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    weight = tire.mass() * 9.80665
+    # the tire hangs on the rim: the rim carries (part of) its weight, pointing down
+    assert -1.5 * weight < out["force"][2] < 0.0
+
+
+def test_state_round_trip_gives_identical_outputs(tire, first_contact):
+    fe = TireForceElement(tire)
+    inputs = rolling(first_contact, first_contact - DEFLECTION)
+    fe.initialize(*inputs)
+    fe.advance(1e-3, *inputs)
+    saved = fe.get_state()
+    blob = state_to_bytes(saved)
+    a = [fe.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
+    fe.set_state(saved)
+    b = [fe.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
+    fe2 = TireForceElement(tire)
+    fe2.initialize(*inputs)
+    fe2.set_state(state_from_bytes(blob, tire.model.n_nodes))
+    c = [fe2.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
+    assert np.array_equal(np.array(a), np.array(b))
+    assert np.array_equal(np.array(a), np.array(c))
+    assert abs(a[-1][2]) > 1e3
+
+
+def test_serialized_states_are_checked(tire, first_contact):
+    fe = TireForceElement(tire).initialize([0.0, 0.0, first_contact - 0.01])
+    blob = state_to_bytes(fe.get_state())
+    with pytest.raises(ModelError, match="not a ShellTire state"):
+        state_from_bytes(b"\x80\x04cos\nsystem\n" + blob[:40])
+    with pytest.raises(ModelError, match="truncated"):
+        state_from_bytes(blob[:len(blob) // 2])
+    with pytest.raises(ModelError, match="trailing"):
+        state_from_bytes(blob + b"\x00" * 8)
+    with pytest.raises(ModelError, match="fit a model"):
+        state_from_bytes(blob, n_nodes=tire.model.n_nodes + 1)
+    # a state of another set-up (other pressure) is refused by the element
+    other = TireForceElement(tire, pressure=2.0e5)
+    other.initialize([0.0, 0.0, first_contact - 0.01])
+    with pytest.raises(ModelError, match="another model"):
+        other.set_state(state_from_bytes(blob))
+
+
+def test_bad_inputs_are_refused_with_the_value_named(tire, first_contact):
+    fe = TireForceElement(tire).initialize([0.0, 0.0, first_contact - 0.01])
+    z = first_contact - 0.01
+    with pytest.raises(ModelError, match="rim position .*nan"):
+        fe.advance(1e-3, [0.0, 0.0, np.nan], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    with pytest.raises(ModelError, match="length 1.01"):
+        fe.advance(1e-3, [0.0, 0.0, z], [1.01, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    with pytest.raises(ModelError, match="below the rim radius"):
+        fe.advance(1e-3, [0.0, 0.0, 0.1], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    with pytest.raises(ModelError, match="communication step"):
+        fe.advance(-1e-3, [0.0, 0.0, z], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    # a quaternion within the tolerance is normalised and accepted
+    q = np.array(quat_from_rotvec([0.0, 0.3, 0.0])) * (1 + 1e-8)
+    fe.advance(1e-4, [0.0, 0.0, z], q, [0, 0, 0], [0, 0, 0])
+
+
+def test_a_failed_step_leaves_the_state_as_it_was(tire, first_contact):
+    """Newton limited to one iteration and no halving cannot follow a rim that moves
+    2 m/s down into the road: the step is refused, says where, and nothing changed."""
+    fe = TireForceElement(tire, max_iter=1, max_halvings=0).initialize([0.0, 0.0, first_contact - 0.01])
+    before = fe.get_state()
+    with pytest.raises(ConvergenceError, match=r"substep 1 of 10"):
+        fe.advance(1e-3, [0.0, 0.0, first_contact - 0.01], [1, 0, 0, 0], [0, 0, -2.0], [0, 0, 0])
+    after = fe.get_state()
+    assert after.dynamic.t == before.dynamic.t
+    assert np.array_equal(after.dynamic.X, before.dynamic.X)
+    assert np.array_equal(after.dynamic.V, before.dynamic.V)
+    assert np.array_equal(after.rim[3], before.rim[3])
+    assert np.array_equal(fe.outputs["force"], before.outputs["force"])
+
+
+def test_variable_communication_steps_reach_the_same_state(tire, first_contact):
+    """Three steps of 0.35 ms (4 substeps each) and one of 1.05 ms (11 substeps) end at
+    the same time with the same rim pose; the rim force differs only by the time
+    discretization (both substeps are below the 1e-4 s internal step)."""
+    fe = TireForceElement(tire)
+    c, q, v, w = rolling(first_contact, first_contact - DEFLECTION)
+    fe.initialize(c, q, v, w)
+    s0 = fe.get_state()
+    t = 0.0
+    for _ in range(3):
+        a = fe.advance(0.35e-3, [v[0] * t, 0.0, c[2]], quat_from_rotvec(np.array(w) * t), v, w)
+        t += 0.35e-3
+    assert a["time"] == pytest.approx(1.05e-3, abs=1e-15)
+    fe.set_state(s0)
+    b = fe.advance(1.05e-3, c, q, v, w)
+    assert b["time"] == pytest.approx(1.05e-3, abs=1e-15)
+    assert b["force"][2] == pytest.approx(a["force"][2], rel=5e-3)
+    assert b["force"][0] == pytest.approx(a["force"][0], abs=5e-3 * a["force"][2])

@@ -1,0 +1,366 @@
+"""The tire as a force element between a moving rim and the road (DESIGN.md point 7,
+paper section 4.4, second approach).
+
+:class:`TireForceElement` is what the FMU wraps and what a monolithic vehicle model calls
+directly: its input is the rim's motion (position, unit quaternion, linear and angular
+velocity, global frame), its output the force and moment that the tire puts on the rim,
+about the rim centre, summed from the bead reactions.
+
+* :meth:`TireForceElement.initialize` inflates the tire on the rim, places it at the
+  initial rim pose and, where the tire then reaches into the road, lowers it statically
+  from first contact to that pose (press-down at constant pressure, with gravity), so a
+  dynamic run starts from equilibrium.  A rim high above the road starts in the air.
+* :meth:`TireForceElement.advance` integrates one communication step of any length in
+  equal substeps no longer than ``dt``, with the rim pose extrapolated from the inputs
+  at the start of the step (constant linear and angular velocity).  A step that fails is
+  retried with halved substeps; if that fails too the element is left exactly as it
+  was at the start of the step and :class:`~tire_core.errors.ConvergenceError` says
+  where.
+* :meth:`get_state` / :meth:`set_state` copy the whole solver state;
+  :func:`state_to_bytes` / :func:`state_from_bytes` serialize it in a plain binary format
+  (a JSON header and raw float64 arrays, never pickle).
+
+Each communication step starts from a fresh factorization of the Newton matrix, so the
+results of a step depend on the state alone: restoring a state and stepping again gives
+bit-identical outputs.
+"""
+import hashlib
+import json
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contact import Contact
+from .director import nodal_bases
+from .dynamics import DynamicState, MidpointIntegrator, advance
+from .errors import ConvergenceError, ModelError
+from .experiments import DEFAULT_PENALTY, inflate
+from .loads import Loads
+from .mass import MassMatrix
+from .pressure import Pressure
+from .rim import RimMotion, rim_load
+from .road import Flat, make_road
+from .rolling import DEFAULT_DAMPING, DEFAULT_FRICTION
+from .rotation import quat_to_matrix
+from .constraints import Constraints
+from .static import State, solve_static
+
+#: standard gravity [m/s^2] (ISO 80000-3)
+STANDARD_GRAVITY = 9.80665
+#: largest |q| - 1 accepted for a rim quaternion before it is refused (it is normalised)
+QUATERNION_TOLERANCE = 1e-6
+#: internal step of the dynamics [s]: resolves the belt modes up to about 500 Hz with
+#: 20 steps per period, and a 20 mm cleat at 40 km/h with 18 steps
+DEFAULT_STEP = 1e-4
+#: contact points per element edge in dynamics (in-element points, DESIGN.md point 5)
+DEFAULT_DYNAMIC_CONTACT_POINTS = 3
+
+OUTPUT_NAMES = ("force", "moment", "contact_force", "deflection", "contact_points", "iterations",
+                "kinetic", "strain", "pressure_potential", "time")
+
+_MAGIC = b"SHELLTIRE-STATE\x00"
+_FORMAT = 1
+
+
+@dataclass
+class ForceElementState:
+    """Everything a step depends on: the shell state, the rim inputs, the last outputs."""
+    dynamic: DynamicState
+    rim: tuple                 # (t0, centre (3,), quaternion (4,), velocity (3,), omega (3,))
+    outputs: dict = field(default_factory=dict)
+    fingerprint: str = ""
+
+
+class TireForceElement:
+    """A tire on a rim driven by its pose, pressed on a road.
+
+    Parameters
+    ----------
+    tire : Tire
+    pressure : float
+        Inflation pressure (gauge) [Pa].
+    road : Road, dict, or None
+        The road in the global frame (default: flat at z = 0).
+    friction : float
+        Coulomb friction coefficient (default :data:`tire_core.rolling.DEFAULT_FRICTION`).
+    damping : float
+        Kelvin-Voigt damping time [s] (default :data:`tire_core.rolling.DEFAULT_DAMPING`).
+    penalty : float
+        Contact stiffness per unit area [N/m^3].
+    contact_points : int
+        Contact points per element edge.
+    dt : float
+        Largest internal step [s].
+    gravity : float
+        Gravity acting on the tire's own mass along -Z [m/s^2] (0 to switch it off).
+    v_reg : float
+        Friction regularisation velocity [m/s].
+    rtol : float
+        Newton tolerance of the time steps.
+    max_iter : int
+        Newton iterations allowed per substep.
+    max_halvings : int
+        How often a failing substep is halved before the communication step is refused.
+    """
+
+    def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
+                 penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
+                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=1e-8, max_iter=20, max_halvings=4):
+        for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
+                            ("gravity", gravity, 0.0)):
+            if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):
+                req = "> 0" if lo is None else f">= {lo:g}"
+                raise ModelError(f"{name} = {v!r} must be finite and {req}")
+        if int(max_iter) < 1 or int(max_halvings) < 0:
+            raise ModelError(f"max_iter = {max_iter!r} must be >= 1 and max_halvings = {max_halvings!r} >= 0")
+        if int(contact_points) < 2:
+            raise ModelError(f"contact points per edge = {contact_points!r} must be an integer >= 2")
+        self.tire = tire
+        self.model = m = tire.model
+        self.pressure_value = float(pressure)
+        self.road = Flat(0.0) if road is None else make_road(road)
+        self.dt = float(dt)
+        self.gravity = float(gravity)
+        self.max_halvings = int(max_halvings)
+        self.contact = Contact(m, self.road, penalty, elements=tire.contact_elements, points=int(contact_points),
+                               friction=friction, v_reg=v_reg)
+        self.pressure = Pressure(m, pressure, closure=tire.rim_band(), follow_load_factor=False)
+        self.loads = Loads(m).add(self.pressure).add(self.contact)
+        self.mass = MassMatrix(m)
+        if self.gravity > 0:
+            self.loads.nodal_force(np.arange(m.n_nodes),
+                                   np.asarray(self.mass.M_phi.sum(axis=1)).ravel()[:, None] * [0.0, 0.0, -self.gravity])
+        self.rim = RimMotion(tire)
+        self.integrator = MidpointIntegrator(m, loads=self.loads, motion=self.rim, damping=damping, rtol=rtol,
+                                             max_iter=int(max_iter))
+        self.rim_radius = float(np.hypot(m.X0[tire.bead, 0], m.X0[tire.bead, 2]).max())
+        self.settings = dict(pressure=self.pressure_value, road=repr(self.road), friction=float(friction),
+                             damping=float(damping), penalty=float(penalty), contact_points=int(contact_points),
+                             dt=self.dt, gravity=self.gravity, v_reg=float(v_reg), rtol=float(rtol),
+                             max_iter=int(max_iter), max_halvings=self.max_halvings)
+        h = hashlib.sha256()
+        for a in (m.X0, m.D0, m.conn, m.thickness):
+            h.update(np.ascontiguousarray(a).tobytes())
+        h.update(json.dumps(self.settings, sort_keys=True).encode())
+        self.fingerprint = h.hexdigest()[:32]
+        self.state = None
+        self.outputs = None
+        self.unloaded_radius = None
+        self.static_iterations = 0
+
+    # -- inputs -------------------------------------------------------------------------
+    def check_inputs(self, position, quaternion, velocity, omega):
+        """Validated rim inputs (the quaternion normalised); ModelError names a bad value."""
+        out = []
+        for name, v, n in (("rim position", position, 3), ("rim quaternion", quaternion, 4),
+                           ("rim linear velocity", velocity, 3), ("rim angular velocity", omega, 3)):
+            a = np.asarray(v, float).ravel()
+            if a.shape != (n,) or not np.all(np.isfinite(a)):
+                raise ModelError(f"{name} {np.asarray(v).tolist()} must be {n} finite numbers")
+            out.append(a.copy())
+        q = out[1]
+        nq = float(np.linalg.norm(q))
+        if abs(nq - 1.0) > QUATERNION_TOLERANCE:
+            raise ModelError(f"rim quaternion {q.tolist()} has length {nq:.9g}; a unit quaternion (e0, e1, e2, e3) "
+                             f"is needed, |q| - 1 within {QUATERNION_TOLERANCE:g}")
+        out[1] = q / nq
+        c = out[0]
+        height = float(c[2] - self.road.height(c[0], c[1]))
+        if height < self.rim_radius:
+            raise ModelError(f"rim centre at z = {c[2]:.6g} m is {height:.6g} m above the road at x = {c[0]:.6g} m, "
+                             f"y = {c[1]:.6g} m: below the rim radius {self.rim_radius:.4g} m the rim itself "
+                             f"would be in the road")
+        return out
+
+    # -- set-up ---------------------------------------------------------------------------
+    def initialize(self, position=(0.0, 0.0, 0.3), quaternion=(1.0, 0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
+                   omega=(0.0, 0.0, 0.0), t=0.0, progress=None):
+        """Inflate, place at the rim pose, press statically onto the road where the tire
+        reaches into it, and start with the rigid velocity field of the rim."""
+        c, q, v, w = self.check_inputs(position, quaternion, velocity, omega)
+        m, tire = self.model, self.tire
+        inf = inflate(tire, self.pressure_value)
+        if not inf.converged:
+            raise ConvergenceError(f"inflation to {self.pressure_value:g} Pa failed: {inf.message}")
+        hn = m.thickness_at_nodes()[:, None]
+        chi = inf.state.X + 0.5 * hn * inf.state.D
+        self.unloaded_radius = float(np.hypot(chi[:, 0], chi[:, 2]).max())
+        R = quat_to_matrix(q)
+        Xi = inf.state.X @ R.T + c
+        Di = inf.state.D @ R.T
+        chi = Xi + 0.5 * hn * Di
+        gap = chi[:, 2] - self.road.height(chi[:, 0], chi[:, 1])
+        lift = max(0.0, -float(gap.min()))
+        X, D = Xi, Di
+        self.static_iterations = 0
+        if lift > 0.0:
+            # from first contact (lifted by `lift`) down to the requested pose
+            start = State(Xi + [0.0, 0.0, lift], Di, nodal_bases(Di))
+            cons = Constraints(m.n_nodes).fix(tire.bead, "xy").clamp_director(tire.bead)
+            for n in tire.bead:
+                cons.prescribe(n, "z", -lift)
+            static_loads = Loads(m).add(Pressure(m, self.pressure_value, follow_load_factor=False))
+            static_loads.dead[:] = self.loads.dead
+            static_loads.add(Contact(m, self.road, self.contact.penalty, elements=tire.contact_elements,
+                                     points=self.contact.points))
+            res = solve_static(m, static_loads, cons, steps=max(2, int(np.ceil(lift / 0.005))), state=start,
+                               progress=progress)
+            if not res.converged:
+                raise ConvergenceError(f"static press-down of {lift * 1e3:.1f} mm onto the road at the initial rim "
+                                       f"pose failed: {res.message}")
+            X, D = res.state.X, res.state.D
+            self.static_iterations = int(sum(s.iterations for s in res.steps))
+            last = res.steps[-1]
+            load = tire.rim_load(last.X, last.D, np.hstack([last.reactions, last.director_reactions]), centre=c)
+            static_contact = static_loads.extra[-1]
+            static_contact.force(m, X, D, 1.0)
+            fc = np.array([0.0, 0.0, static_contact.normal_force])
+            npts = static_contact.active_points
+        else:
+            load, fc, npts = (np.zeros(3), np.zeros(3)), np.zeros(3), 0
+        self.rim.set(t, c, q, v, w)
+        self.state = DynamicState.rigid(m, v, w, about=c, X=X, D=D, t=float(t))
+        self.outputs = self._outputs(self.state, load, 0, fc, npts)
+        return self
+
+    # -- stepping -------------------------------------------------------------------------
+    def advance(self, h, position, quaternion, velocity, omega):
+        """One communication step of length ``h`` [s] from the current time with the rim
+        inputs at its start.  Returns the outputs at its end (see :meth:`outputs`)."""
+        if self.state is None:
+            raise ModelError("the force element is not initialized: call initialize() first")
+        if not np.isfinite(h) or h <= 0:
+            raise ModelError(f"communication step {h!r} must be finite and > 0 [s]")
+        c, q, v, w = self.check_inputs(position, quaternion, velocity, omega)
+        saved = self.get_state()
+        t0 = self.state.t
+        n = max(1, int(np.ceil(h / self.dt * (1.0 - 1e-12))))
+        self.rim.set(t0, c, q, v, w)
+        self.integrator._lu = None
+        st = self.state
+        F = M = None
+        iters = 0
+        try:
+            for k in range(n):
+                target = t0 + h * (k + 1) / n
+                new, info = advance(self.integrator, st, target - st.t, self.max_halvings)
+                new.t = target
+                iters += info.iterations
+                F, M = self._rim_load(st, new, info)
+                st = new
+        except ConvergenceError as exc:
+            self.set_state(saved)
+            raise ConvergenceError(f"communication step from t = {t0:.6g} s by {h:.3g} s failed in substep "
+                                   f"{k + 1} of {n}: {exc}") from None
+        self.state = st
+        self.outputs = self._outputs(st, (F, M), iters)
+        return self.outputs
+
+    def _rim_load(self, before, after, info):
+        return rim_load(self.tire, self.rim, before, after, info)
+
+    def _outputs(self, st, load, iterations, contact_force=None, contact_points=None):
+        c = self.rim.centre(st.t)
+        T, W = self.integrator.energy(st)
+        F, M = load
+        if contact_force is None:
+            contact_force = self.contact.friction_force + [0.0, 0.0, self.contact.normal_force]
+            contact_points = self.contact.active_points
+        return {"force": np.asarray(F, float), "moment": np.asarray(M, float),
+                "contact_force": np.asarray(contact_force, float),
+                "deflection": float(self.unloaded_radius - (c[2] - self.road.height(c[0], c[1]))),
+                "contact_points": int(contact_points), "iterations": int(iterations), "kinetic": float(T),
+                "strain": float(W),
+                "pressure_potential": float(self.pressure.potential(st.X, 1.0)), "time": float(st.t)}
+
+    # -- state ------------------------------------------------------------------------------
+    def get_state(self):
+        """A deep copy of the solver state."""
+        r = self.rim
+        return ForceElementState(self.state.copy(), (r.t0, r.c0.copy(), r.q0.copy(), r.v.copy(), r.omega.copy()),
+                                 _copy_outputs(self.outputs), self.fingerprint)
+
+    def set_state(self, s):
+        """Restore a state from :meth:`get_state` or :func:`state_from_bytes`."""
+        if not isinstance(s, ForceElementState):
+            raise ModelError(f"a ForceElementState is needed, not {type(s).__name__}")
+        if s.fingerprint != self.fingerprint:
+            raise ModelError(f"the state is of another model or set-up (fingerprint {s.fingerprint!r}, this one "
+                             f"{self.fingerprint!r}): mesh, tire and parameters must be the same")
+        t0, c0, q0, v, w = s.rim
+        self.rim.set(t0, c0, q0, v, w)
+        self.state = s.dynamic.copy()
+        self.outputs = _copy_outputs(s.outputs)
+        self.integrator._lu = None
+
+
+def _copy_outputs(o):
+    return None if o is None else {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in o.items()}
+
+
+# -- serialization ---------------------------------------------------------------------------
+_ARRAYS = ("X", "D", "V", "W", "T")
+
+
+def state_to_bytes(s):
+    """Serialize a :class:`ForceElementState`: magic, format, a JSON header, float64 data."""
+    d = s.dynamic
+    arrays = [np.ascontiguousarray(getattr(d, k), "<f8") for k in _ARRAYS]
+    t0, c0, q0, v, w = s.rim
+    out = {k: (val.tolist() if isinstance(val, np.ndarray) else val) for k, val in (s.outputs or {}).items()}
+    header = {"format": _FORMAT, "fingerprint": s.fingerprint, "t": float(d.t),
+              "rim": [float(t0), list(map(float, c0)), list(map(float, q0)), list(map(float, v)), list(map(float, w))],
+              "outputs": out, "arrays": [[k, list(a.shape)] for k, a in zip(_ARRAYS, arrays)]}
+    hb = json.dumps(header).encode("utf-8")
+    return b"".join([_MAGIC, struct.pack("<I", len(hb)), hb] + [a.tobytes() for a in arrays])
+
+
+def state_from_bytes(blob, n_nodes=None):
+    """Parse :func:`state_to_bytes` output; ModelError says what is wrong with a blob."""
+    if not isinstance(blob, (bytes, bytearray, memoryview)):
+        raise ModelError(f"a serialized state must be bytes, not {type(blob).__name__}")
+    blob = bytes(blob)
+    if len(blob) < len(_MAGIC) + 4 or not blob.startswith(_MAGIC):
+        raise ModelError(f"not a ShellTire state: {len(blob)} bytes without the {_MAGIC[:-1].decode()} header")
+    (hl,) = struct.unpack_from("<I", blob, len(_MAGIC))
+    start = len(_MAGIC) + 4
+    if hl > len(blob) - start:
+        raise ModelError(f"truncated ShellTire state: header of {hl} bytes, {len(blob) - start} present")
+    try:
+        header = json.loads(blob[start:start + hl].decode("utf-8"))
+        if header["format"] != _FORMAT:
+            raise ModelError(f"ShellTire state format {header['format']!r}; this version reads {_FORMAT}")
+        shapes = header["arrays"]
+        t0, c0, q0, v, w = header["rim"]
+        fp, t, outputs = str(header["fingerprint"]), float(header["t"]), dict(header["outputs"])
+    except ModelError:
+        raise
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ModelError(f"malformed ShellTire state header: {exc}") from None
+    pos = start + hl
+    arrays = {}
+    for entry in shapes:
+        if (not isinstance(entry, list) or len(entry) != 2 or entry[0] not in _ARRAYS
+                or not all(isinstance(n, int) and n >= 0 for n in entry[1])):
+            raise ModelError(f"malformed ShellTire state array entry {entry!r}")
+        name, shape = entry
+        nbytes = 8 * int(np.prod(shape))
+        if pos + nbytes > len(blob):
+            raise ModelError(f"truncated ShellTire state: array {name} needs {nbytes} bytes, "
+                             f"{len(blob) - pos} present")
+        arrays[name] = np.frombuffer(blob, "<f8", int(np.prod(shape)), pos).reshape(shape).astype(float)
+        pos += nbytes
+    if pos != len(blob) or set(arrays) != set(_ARRAYS):
+        raise ModelError(f"malformed ShellTire state: {len(blob) - pos} trailing bytes, arrays {sorted(arrays)}")
+    nn = arrays["X"].shape[0]
+    want = {"X": (nn, 3), "D": (nn, 3), "V": (nn, 3), "W": (nn, 3), "T": (nn, 3, 2)}
+    if any(arrays[k].shape != want[k] for k in want) or (n_nodes is not None and nn != n_nodes):
+        raise ModelError(f"ShellTire state arrays of shapes {[arrays[k].shape for k in _ARRAYS]} do not fit a "
+                         f"model of {n_nodes if n_nodes is not None else nn} nodes")
+    for k in ("force", "moment", "contact_force"):
+        if k in outputs:
+            outputs[k] = np.asarray(outputs[k], float)
+    dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"])
+    rim = (float(t0), np.asarray(c0, float), np.asarray(q0, float), np.asarray(v, float), np.asarray(w, float))
+    return ForceElementState(dyn, rim, outputs, fp)
