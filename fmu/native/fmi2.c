@@ -425,6 +425,8 @@ static char *resource_dir_from_location(const char *loc)
     } else if (strncmp(loc, "file:", 5) == 0) {
         p = loc + 5;
         if (p[0] != '/') return NULL;
+    } else if (strstr(loc, "://") != NULL) {
+        return NULL; /* another URI scheme */
     } else {
         p = loc;
         is_uri = 0;
