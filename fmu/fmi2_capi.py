@@ -39,6 +39,10 @@ from pathlib import Path
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 
+# An interpreter started by the C layer for a C host has no sys.argv; some packages read it.
+if not hasattr(sys, "argv"):
+    sys.argv = [""]
+
 # fmi2StatusKind
 DO_STEP_STATUS, PENDING_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 1, 2, 3
 
@@ -92,6 +96,11 @@ def find_slave_class(resources_dir: Path):
 
 def model_description_guid(resources_dir: Path) -> str:
     path = resources_dir.parent / "modelDescription.xml"
+    # importers need not extract modelDescription.xml (fmpy's simulate_fmu extracts only
+    # binaries/ and resources/): the build also writes the GUID to resources/guid.txt
+    copy = resources_dir / "guid.txt"
+    if not path.exists() and copy.exists():
+        return copy.read_text().strip()
     try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:
@@ -130,13 +139,13 @@ def _guarded(fmi_name, *, marks_error=False):
                 result = method(self, *args)
             except BaseException as exc:  # noqa: BLE001
                 self._log(ERROR, "logStatusError", f"{fmi_name}: {_exception_text(exc)}")
-                if marks_error:
+                if marks_error and self._error_after is None:
                     self._error_after = fmi_name
                 self._collect_slave_logs()
                 return ERROR
             self._collect_slave_logs()
             status = result[0] if isinstance(result, tuple) else result
-            if marks_error and status >= ERROR:
+            if marks_error and status >= ERROR and self._error_after is None:
                 self._error_after = fmi_name
             return result
 
