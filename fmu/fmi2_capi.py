@@ -353,6 +353,7 @@ class Adapter:
         ok = self.slave.do_step(t, h)
         if not ok:  # pythonfmu: a falsy result (None included) means the step was not done
             self._last_step_status = DISCARD
+            self._collect_slave_logs()  # the slave's reason first
             self._log(DISCARD, "logStatusDiscard",
                       f"fmi2DoStep: step from t={t!r} with h={h!r} not completed; "
                       f"last successful time {self._last_successful_time!r}")

@@ -588,3 +588,25 @@ def test_libcosimpy_matches_fmpy(fmu_file, md, unzipdir, vr):
             assert len(series[j]) == n
             # libcosim's step size comes from integer nanoseconds: equal to round-off
             assert series[j] == pytest.approx([row[j] for row in ref], rel=1e-12, abs=1e-15)
+
+
+def test_c_host_without_any_libpython_gets_fatal_not_crash(md, unzipdir, c_host, tmp_path):
+    from fmu.native.build import compiler_command
+
+    cmd = [a if not a.startswith("-DSHELLTIRE_LIBPYTHON=") else '-DSHELLTIRE_LIBPYTHON=""'
+           for a in compiler_command(tmp_path / "nolib.so")]
+    subprocess.run(cmd, check=True, capture_output=True)
+    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "SHELLTIRE_LIBPYTHON")}
+    env["PYTHONPATH"] = os.pathsep.join(_site_packages())
+    args = [str(c_host), str(tmp_path / "nolib.so"), str(Path(unzipdir, "resources")), md.guid, "2", "0.01",
+            "-", "5"]
+    proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
+    assert proc.returncode == 2, proc.stderr  # fmi2Instantiate returned NULL; no signal
+    assert "[host0|4|logStatusFatal]" in proc.stderr and "no Python interpreter" in proc.stderr
+    # $SHELLTIRE_LIBPYTHON names one
+    lib = _libpython()
+    if lib.is_file():
+        env["SHELLTIRE_LIBPYTHON"] = str(lib)
+        proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
+        assert proc.returncode == 0, proc.stderr
+        assert len(proc.stdout.splitlines()) == 3
