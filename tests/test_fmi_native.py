@@ -445,6 +445,14 @@ def test_null_pointers_and_unsupported_functions_give_error(md, unzipdir, vr):
         assert dll.fmi2GetRealStatus(c, fmi2LastSuccessfulTime, None) == 3
         assert dll.fmi2SetDebugLogging(c, 1, 2, None) == 3
         assert dll.fmi2GetReal(c, None, 0, None) == 0  # nothing asked, nothing read
+        # a Python exception raised in the C layer itself (invalid UTF-8): fmi2Error with its text
+        label = (ctypes.c_uint * 1)(vr["label"])
+        assert dll.fmi2SetString(c, label, 1, (ctypes.c_char_p * 1)(b"\xff\xfe")) == 3
+        assert "fmi2SetString: UnicodeDecodeError" in logs(s.instanceName, 3)[-1][3]
+        # strings handed out point into the instance's own buffer: readable after the call
+        out = (ctypes.c_char_p * 2)()
+        assert dll.fmi2GetString(c, (ctypes.c_uint * 2)(vr["label"], vr["label"]), 2, out) == 0
+        assert list(out) == [b"spring", b"spring"]
         for fn in ("fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives",
                    "fmi2GetRealOutputDerivatives", "fmi2CancelStep"):
             args = (c,) if fn == "fmi2CancelStep" else (c, None, 0, None, None) if "Input" in fn or "Output" in fn \
