@@ -63,7 +63,9 @@ def _rewrite_zip(path, replace):
 
 def _add_initial_unknowns(path):
     """List the outputs under ModelStructure/InitialUnknowns, as FMI 2.0 asks for outputs
-    whose initial value is calculated (pythonfmu writes only ModelStructure/Outputs)."""
+    whose initial value is calculated (pythonfmu writes only ModelStructure/Outputs), and
+    copy the GUID to resources/guid.txt for the FMI layer's check (an importer need not
+    extract modelDescription.xml)."""
     import zipfile
     import xml.etree.ElementTree as ET
     with zipfile.ZipFile(path) as z:
@@ -77,7 +79,8 @@ def _add_initial_unknowns(path):
         children = list(ms)
         ms.insert(children.index(outs) + 1 + sum(c.tag == "Derivatives" for c in children), init)
     ET.indent(root)
-    _rewrite_zip(path, {"modelDescription.xml": ET.tostring(root, encoding="UTF-8", xml_declaration=True)})
+    _rewrite_zip(path, {"modelDescription.xml": ET.tostring(root, encoding="UTF-8", xml_declaration=True),
+                        "resources/guid.txt": root.get("guid").encode()})
 
 
 def main(argv=None):
