@@ -95,12 +95,19 @@ def find_slave_class(resources_dir: Path):
 
 
 def model_description_guid(resources_dir: Path) -> str:
+    """The FMU's GUID: from resources/../modelDescription.xml, or else from
+    resources/guid.txt (written by fmu.native.build.install_into_fmu), because an
+    importer need not extract modelDescription.xml (fmpy's simulate_fmu does not)."""
     path = resources_dir.parent / "modelDescription.xml"
-    # importers need not extract modelDescription.xml (fmpy's simulate_fmu extracts only
-    # binaries/ and resources/): the build also writes the GUID to resources/guid.txt
     copy = resources_dir / "guid.txt"
-    if not path.exists() and copy.exists():
-        return copy.read_text().strip()
+    if not path.is_file():
+        try:
+            guid = copy.read_text(encoding="utf-8").strip()
+        except OSError:
+            raise RuntimeError(f"cannot check the GUID: neither {path} nor {copy} exists") from None
+        if not guid:
+            raise RuntimeError(f"{copy} is empty")
+        return guid
     try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:

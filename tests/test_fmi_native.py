@@ -194,7 +194,8 @@ def test_install_swaps_only_linux64_binary(fmu_file):
     with zipfile.ZipFile(fmu_file) as zf:
         names = set(zf.namelist())
         assert model_identifier(fmu_file) == "SpringMass"
-        assert names == set(before) | {"resources/fmi2_capi.py"}
+        assert names == set(before) | {"resources/fmi2_capi.py", "resources/guid.txt"}
+        assert zf.read("resources/guid.txt").decode() == read_model_description(str(fmu_file)).guid
         ours = zf.read("binaries/linux64/SpringMass.so")
         assert ours != (fmu_file.parent / "pythonfmu.so").read_bytes()
         assert b"fmi2_capi" in ours
@@ -427,6 +428,26 @@ def test_wrong_guid_or_type_or_location_fails_cleanly(md, unzipdir, vr):
             s.fmi2FreeInstance(c)
     finally:
         s.freeLibrary()
+
+
+def test_fmpy_simulate_fmu_without_extracted_model_description(fmu_file, md, vr, tmp_path):
+    # simulate_fmu extracts only resources/ and binaries/: the GUID check uses resources/guid.txt
+    result = fmpy.simulate_fmu(str(fmu_file), fmi_type="CoSimulation", start_values=PARAMS, output=["x", "v"],
+                               step_size=0.01, stop_time=0.5)
+    assert result["time"][-1] == pytest.approx(0.5)
+    x_ref, v_ref = closed_form(0.5, **PARAMS)
+    assert result["x"][-1] == pytest.approx(x_ref, abs=1e-9)
+    assert result["v"][-1] == pytest.approx(v_ref, abs=1e-8)
+    # and a wrong GUID is still refused there
+    partial = extract(str(fmu_file), unzipdir=str(tmp_path / "partial"),
+                      include=lambda n: n.startswith(("resources", "binaries/")))
+    assert not Path(partial, "modelDescription.xml").exists()
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        new_slave(md, partial, name="partialguid", guid="{other}")
+    msg = logs("partialguid", 3)[-1][3]
+    assert "GUID mismatch" in msg and md.guid in msg
+    s = new_slave(md, partial)
+    s.freeInstance()
 
 
 def test_null_pointers_and_unsupported_functions_give_error(md, unzipdir, vr):

@@ -2,7 +2,8 @@
 
 ``compile_library(dest)`` builds ``fmi2.c`` into a shared library;
 ``install_into_fmu(fmu)`` swaps it in for pythonfmu's export library as
-``binaries/linux64/<modelIdentifier>.so`` and adds ``resources/fmi2_capi.py``.
+``binaries/linux64/<modelIdentifier>.so`` and adds ``resources/fmi2_capi.py`` and
+``resources/guid.txt``.
 Only linux64 gets this layer; other platforms' binaries in the zip stay as
 pythonfmu wrote them.
 """
@@ -76,41 +77,52 @@ def compile_library(dest: Path, compiler: str | None = None) -> Path:
     return dest
 
 
-def model_identifier(fmu_path: Path) -> str:
-    """The CoSimulation modelIdentifier from the FMU's modelDescription.xml."""
+def _model_description(fmu_path: Path) -> ET.Element:
     with zipfile.ZipFile(fmu_path) as zf:
         try:
             xml = zf.read("modelDescription.xml")
         except KeyError:
             raise BuildError(f"{fmu_path} has no modelDescription.xml") from None
-    node = ET.fromstring(xml).find("CoSimulation")
+    return ET.fromstring(xml)
+
+
+def model_identifier(fmu_path: Path) -> str:
+    """The CoSimulation modelIdentifier from the FMU's modelDescription.xml."""
+    node = _model_description(fmu_path).find("CoSimulation")
     if node is None or not node.get("modelIdentifier"):
         raise BuildError(f"{fmu_path}: modelDescription.xml has no CoSimulation modelIdentifier")
     return node.get("modelIdentifier")
 
 
 def install_into_fmu(fmu_path: Path, compiler: str | None = None) -> None:
-    """Replace binaries/linux64/<modelIdentifier>.so in the FMU by our layer and add resources/fmi2_capi.py.
+    """Replace binaries/linux64/<modelIdentifier>.so in the FMU by our layer, add
+    resources/fmi2_capi.py and resources/guid.txt (the GUID, for importers that do not
+    extract modelDescription.xml).
 
     The zip is rewritten (through a temporary file next to it, then renamed);
     every other entry, other platforms' binaries included, is copied unchanged.
     """
     fmu_path = Path(fmu_path)
     ident = model_identifier(fmu_path)
+    guid = _model_description(fmu_path).get("guid")
+    if not guid:
+        raise BuildError(f"{fmu_path}: modelDescription.xml has no guid")
     if not ADAPTER_SOURCE.is_file():
         raise BuildError(f"missing adapter {ADAPTER_SOURCE}")
     binary_name = f"{PLATFORM_DIR}/{ident}.so"
     adapter_name = "resources/fmi2_capi.py"
+    guid_name = "resources/guid.txt"
     with tempfile.TemporaryDirectory(prefix="shelltire_fmi2_") as tmp:
         lib = compile_library(Path(tmp) / f"{ident}.so", compiler)
         out = fmu_path.with_name(fmu_path.name + ".tmp")
         with zipfile.ZipFile(fmu_path) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
             for info in src.infolist():
-                if info.filename in (binary_name, adapter_name):
+                if info.filename in (binary_name, adapter_name, guid_name):
                     continue
                 dst.writestr(info, src.read(info.filename))
             dst.write(lib, arcname=binary_name)
             dst.write(ADAPTER_SOURCE, arcname=adapter_name)
+            dst.writestr(guid_name, guid)
         os.replace(out, fmu_path)
 
 
