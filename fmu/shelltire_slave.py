@@ -73,7 +73,7 @@ class ShellTire(Fmi2Slave):
                     "road.phase": 0.0, "road.file": "",
                     "friction": None, "damping": None, "contact.penalty": None, "contact.points_per_edge": None,
                     "solver.dt": None, "solver.rtol": 1e-8, "solver.max_iterations": 20,
-                    "solver.max_halvings": 4, "gravity": None}
+                    "solver.max_halvings": 4, "gravity": None, "init.vertical_load": 0.0}
         from tire_core import force_element as fe
         from tire_core.experiments import DEFAULT_PENALTY
         from tire_core.rolling import DEFAULT_DAMPING, DEFAULT_FRICTION
@@ -105,12 +105,14 @@ class ShellTire(Fmi2Slave):
         P(Real, "solver.rtol", "Newton tolerance relative to the force scale [-]")
         P(Integer, "solver.max_iterations", "Newton iterations allowed per internal step [-]")
         P(Integer, "solver.max_halvings", "halvings of a failing internal step before the step is discarded [-]")
+        P(Real, "init.vertical_load", "static vertical rim force to start from: the rim height is found at "
+                                      "initialization (output init.rim_height); 0 = start at the input rim.pos.z [N]")
         P(Real, "gravity", "gravity on the tire's own mass along -Z [m/s2]")
         # -- outputs --
         self.out = {k: 0.0 for k in ("rim.force.x", "rim.force.y", "rim.force.z", "rim.moment.x", "rim.moment.y",
                                      "rim.moment.z", "contact.force.x", "contact.force.y", "contact.force.z",
                                      "tire.deflection", "energy.kinetic", "energy.strain", "energy.pressure",
-                                     "energy.total", "solver.init_time")}
+                                     "energy.total", "solver.init_time", "init.rim_height")}
         self.out.update({"contact.points": 0, "solver.iterations": 0})
         O = self._output
         for c in "xyz":
@@ -126,6 +128,8 @@ class ShellTire(Fmi2Slave):
         O(Real, "energy.strain", "strain energy of the tire [J]")
         O(Real, "energy.pressure", "potential of the inflation pressure, -p V [J]")
         O(Real, "energy.total", "kinetic + strain + pressure potential [J]")
+        O(Real, "init.rim_height", "rim centre height at the start: the input rim.pos.z, or the height "
+                                   "found for init.vertical_load; give it as rim.pos.z from then on [m]")
         O(Real, "solver.init_time", "wall time of the initialization (mesh, compile, inflate, press) [s]")
         self.element = None
         self.initialized = False
@@ -187,7 +191,11 @@ class ShellTire(Fmi2Slave):
                                         contact_points=p["contact.points_per_edge"], dt=p["solver.dt"],
                                         gravity=p["gravity"], rtol=p["solver.rtol"],
                                         max_iter=p["solver.max_iterations"], max_halvings=p["solver.max_halvings"])
-        self.element.initialize(*self._rim_inputs(), t=getattr(self, "_start_time", 0.0))
+        load = p["init.vertical_load"]
+        self.element.initialize(*self._rim_inputs(), t=getattr(self, "_start_time", 0.0),
+                                vertical_load=load if load > 0 else None)
+        self.out["init.rim_height"] = float(self.element.initial_position[2])
+        self.inp["rim.pos.z"] = self.out["init.rim_height"]
         self._publish(self.element.outputs)
         self.initialized = True
         self.out["solver.init_time"] = time.perf_counter() - t0

@@ -318,3 +318,16 @@ def test_instances_in_one_process_are_independent(md, unzipped, vr, first_contac
     alone.close()
     assert fa == fa_alone
     assert fb[-1] < fa[-1] - 100.0      # softer at 2.0 bar: less force at the same deflection
+
+
+def test_initialization_at_a_vertical_load(md, unzipped, vr, first_contact):
+    """init.vertical_load: the FMU finds the rim height of that static load, reports it
+    in init.rim_height, and stays in equilibrium there."""
+    t = Tire(md, unzipped, vr, **{"init.vertical_load": 4000.0}).init(rim__pos__z=0.5)
+    z = t.get("init.rim_height")[0]
+    assert t.get("rim.force.z")[0] == pytest.approx(4000.0, rel=2e-4)
+    assert first_contact - 0.03 < z < first_contact - 0.005
+    t.set(rim__pos__z=z)
+    t.step(1e-3)
+    assert t.get("rim.force.z")[0] == pytest.approx(4000.0, rel=1e-3)
+    t.close()

@@ -143,3 +143,18 @@ def test_variable_communication_steps_reach_the_same_state(tire, first_contact):
     assert b["time"] == pytest.approx(1.05e-3, abs=1e-15)
     assert b["force"][2] == pytest.approx(a["force"][2], rel=5e-3)
     assert b["force"][0] == pytest.approx(a["force"][0], abs=5e-3 * a["force"][2])
+
+
+def test_initialization_at_a_vertical_load_finds_the_rim_height(tire, first_contact):
+    """With a vertical load, the rim is lowered until the static rim force equals it; a
+    second initialization at the height found gives the same force (standalone
+    press-down of the same element)."""
+    W = 4500.0
+    fe = TireForceElement(tire).initialize([0.1, 0.0, 0.5], vertical_load=W)
+    assert fe.outputs["force"][2] == pytest.approx(W, rel=2e-4)
+    z = fe.initial_position[2]
+    assert first_contact - 0.03 < z < first_contact - 0.005
+    again = TireForceElement(tire).initialize([0.1, 0.0, z])
+    assert again.outputs["force"][2] == pytest.approx(W, rel=1e-3)
+    with pytest.raises(ModelError, match="vertical load"):
+        TireForceElement(tire).initialize([0.0, 0.0, 0.5], vertical_load=-1.0)

@@ -147,6 +147,7 @@ class TireForceElement:
         self.state = None
         self.outputs = None
         self.unloaded_radius = None
+        self.initial_position = None
         self.static_iterations = 0
 
     # -- inputs -------------------------------------------------------------------------
@@ -175,10 +176,18 @@ class TireForceElement:
 
     # -- set-up ---------------------------------------------------------------------------
     def initialize(self, position=(0.0, 0.0, 0.3), quaternion=(1.0, 0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
-                   omega=(0.0, 0.0, 0.0), t=0.0, progress=None):
+                   omega=(0.0, 0.0, 0.0), t=0.0, vertical_load=None, progress=None):
         """Inflate, place at the rim pose, press statically onto the road where the tire
-        reaches into it, and start with the rigid velocity field of the rim."""
+        reaches into it, and start with the rigid velocity field of the rim.
+
+        ``vertical_load`` [N], if given, replaces the height of ``position``: the rim is
+        lowered from first contact until the static rim force Z equals it (secant
+        iteration on the rim travel, to 1e-4 relative), and the height found is
+        ``self.initial_position[2]``.
+        """
         c, q, v, w = self.check_inputs(position, quaternion, velocity, omega)
+        if vertical_load is not None and (not np.isfinite(vertical_load) or vertical_load <= 0):
+            raise ModelError(f"initial vertical load {vertical_load!r} must be finite and > 0 [N]")
         m, tire = self.model, self.tire
         inf = inflate(tire, self.pressure_value)
         if not inf.converged:
@@ -191,38 +200,73 @@ class TireForceElement:
         Di = inf.state.D @ R.T
         chi = Xi + 0.5 * hn * Di
         gap = chi[:, 2] - self.road.height(chi[:, 0], chi[:, 1])
-        lift = max(0.0, -float(gap.min()))
-        X, D = Xi, Di
+        first_contact = float(c[2] - gap.min())          # rim height at first contact
         self.static_iterations = 0
-        if lift > 0.0:
-            # from first contact (lifted by `lift`) down to the requested pose
-            start = State(Xi + [0.0, 0.0, lift], Di, nodal_bases(Di))
-            cons = Constraints(m.n_nodes).fix(tire.bead, "xy").clamp_director(tire.bead)
-            for n in tire.bead:
-                cons.prescribe(n, "z", -lift)
-            static_loads = Loads(m).add(Pressure(m, self.pressure_value, follow_load_factor=False))
-            static_loads.dead[:] = self.loads.dead
-            static_loads.add(Contact(m, self.road, self.contact.penalty, elements=tire.contact_elements,
-                                     points=self.contact.points))
-            res = solve_static(m, static_loads, cons, steps=max(2, int(np.ceil(lift / 0.005))), state=start,
-                               progress=progress)
-            if not res.converged:
-                raise ConvergenceError(f"static press-down of {lift * 1e3:.1f} mm onto the road at the initial rim "
-                                       f"pose failed: {res.message}")
-            X, D = res.state.X, res.state.D
-            self.static_iterations = int(sum(s.iterations for s in res.steps))
-            last = res.steps[-1]
-            load = tire.rim_load(last.X, last.D, np.hstack([last.reactions, last.director_reactions]), centre=c)
-            static_contact = static_loads.extra[-1]
-            static_contact.force(m, X, D, 1.0)
-            fc = np.array([0.0, 0.0, static_contact.normal_force])
-            npts = static_contact.active_points
+        load, fc, npts = (np.zeros(3), np.zeros(3)), np.zeros(3), 0
+        if vertical_load is None and c[2] >= first_contact:
+            # in the air: stays where it is
+            state, travel = State(Xi, Di, nodal_bases(Di)), first_contact - c[2]
+            targets = iter([])
         else:
-            load, fc, npts = (np.zeros(3), np.zeros(3)), np.zeros(3), 0
+            state, travel = State(Xi + [0.0, 0.0, first_contact - c[2]], Di, nodal_bases(Di)), 0.0
+        if vertical_load is None:
+            targets = iter([first_contact - c[2]] if c[2] < first_contact else [])
+        else:
+            targets = None
+            # secant on the rim travel, from a stiffness estimate of 250 N/mm (the
+            # default tire at 2.5 bar, tests/test_tire.py)
+            history = [(0.0, 0.0)]
+            nxt = vertical_load / 2.5e5
+        for it in range(12):
+            if targets is not None:
+                nxt = next(targets, None)
+                if nxt is None:
+                    break
+            elif it > 0:
+                (d0, f0), (d1, f1) = history[-2], history[-1]
+                if abs(f1 - vertical_load) <= 1e-4 * vertical_load:
+                    break
+                nxt = d1 + (vertical_load - f1) * (d1 - d0) / (f1 - f0) if f1 != f0 else 1.5 * d1
+                nxt = float(np.clip(nxt, 0.25 * d1, 2.0 * d1 + 1e-3))
+            state, load, fc, npts = self._press(state, c, first_contact, travel, nxt, progress)
+            travel = nxt
+            if targets is None:
+                history.append((travel, float(load[0][2])))
+        else:
+            raise ConvergenceError(f"no rim height found at which the static vertical force is {vertical_load:g} N "
+                                   f"(last: {history[-1][1]:.1f} N at {history[-1][0] * 1e3:.2f} mm travel)")
+        c = c.copy()
+        c[2] = first_contact - travel
+        self.initial_position = c
         self.rim.set(t, c, q, v, w)
-        self.state = DynamicState.rigid(m, v, w, about=c, X=X, D=D, t=float(t))
+        self.state = DynamicState.rigid(m, v, w, about=c, X=state.X, D=state.D, t=float(t))
         self.outputs = self._outputs(self.state, load, 0, fc, npts)
         return self
+
+    def _press(self, state, c, first_contact, travel, target, progress):
+        """Static press-down at constant pressure (and gravity) from ``travel`` below
+        first contact to ``target``; the state, rim load, contact force and points."""
+        m, tire = self.model, self.tire
+        step = target - travel
+        cons = Constraints(m.n_nodes).fix(tire.bead, "xy").clamp_director(tire.bead)
+        for n in tire.bead:
+            cons.prescribe(n, "z", -step)
+        loads = Loads(m).add(Pressure(m, self.pressure_value, follow_load_factor=False))
+        loads.dead[:] = self.loads.dead
+        contact = Contact(m, self.road, self.contact.penalty, elements=tire.contact_elements, points=self.contact.points)
+        loads.add(contact)
+        res = solve_static(m, loads, cons, steps=max(2, int(np.ceil(abs(step) / 0.005))), state=state,
+                           progress=progress)
+        if not res.converged:
+            raise ConvergenceError(f"static press-down to {target * 1e3:.1f} mm below first contact at the initial "
+                                   f"rim pose failed: {res.message}")
+        self.static_iterations += int(sum(s.iterations for s in res.steps))
+        last = res.steps[-1]
+        centre = np.array([c[0], c[1], first_contact - target])
+        load = tire.rim_load(last.X, last.D, np.hstack([last.reactions, last.director_reactions]), centre=centre)
+        contact.force(m, last.X, last.D, 1.0)
+        fc = np.array([0.0, 0.0, contact.normal_force])
+        return res.state, load, fc, contact.active_points
 
     # -- stepping -------------------------------------------------------------------------
     def advance(self, h, position, quaternion, velocity, omega):
