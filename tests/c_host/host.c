@@ -1,12 +1,16 @@
 /*
  * Minimal C co-simulation host for the ShellTire FMI layer tests.
  *
- *   host LIBRARY RESOURCE_URI GUID N_STEPS STEP_SIZE SETS OUTPUTS [INSTANCES]
+ *   host LIBRARY RESOURCE_URI GUID N_STEPS STEP_SIZE SETS OUTPUTS [INSTANCES [STEP_SETS]]
  *
  * dlopens the FMU binary, instantiates INSTANCES (default 1) co-simulation
  * instances, sets the Real inputs/parameters SETS ("vr=value,vr=value", may be
  * "-") in initialization mode, steps N_STEPS times from t=0, and prints a CSV
  * "time,i<instance>_vr<vr>,..." of the Real OUTPUTS ("vr,vr,...") after each step.
+ * A SETS entry "i<vr>=value" sets an Integer variable instead (the same value for
+ * every instance).  STEP_SETS (optional, "-" for none) names a text file whose
+ * line k ("vr=value,..." Real variables, may be empty) is set on every instance,
+ * unscaled, before step k; steps beyond the last line set nothing.
  * Exit code 0 on success, 2 on a failed FMI call, 1 on a usage or load error.
  */
 #include "fmi2_abi.h"
@@ -24,6 +28,7 @@ typedef fmi2Status (*setup_t)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fm
 typedef fmi2Status (*simple_t)(fmi2Component);
 typedef fmi2Status (*get_real_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
 typedef fmi2Status (*set_real_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+typedef fmi2Status (*set_integer_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
 typedef fmi2Status (*do_step_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
 typedef const char *(*version_t)(void);
 
@@ -60,11 +65,27 @@ static void *need(void *lib, const char *name)
 
 #define MAX_VARS 64
 #define MAX_INST 8
+#define MAX_LINE 4096
+
+/* parses "vr=value,vr=value" (Real) into vr/val; returns the count, or -1 on a syntax error */
+static int parse_reals(char *text, fmi2ValueReference vr[], fmi2Real val[])
+{
+    int n = 0;
+    for (char *tok = strtok(text, ",\r\n"); tok && n < MAX_VARS; tok = strtok(NULL, ",\r\n")) {
+        char *eq = strchr(tok, '=');
+        if (!eq) return -1;
+        *eq = '\0';
+        vr[n] = (fmi2ValueReference)strtoul(tok, NULL, 10);
+        val[n++] = strtod(eq + 1, NULL);
+    }
+    return n;
+}
 
 int main(int argc, char **argv)
 {
     if (argc < 8) {
-        fprintf(stderr, "usage: %s LIBRARY RESOURCE_URI GUID N_STEPS STEP_SIZE SETS OUTPUTS [INSTANCES]\n", argv[0]);
+        fprintf(stderr, "usage: %s LIBRARY RESOURCE_URI GUID N_STEPS STEP_SIZE SETS OUTPUTS [INSTANCES [STEP_SETS]]\n",
+                argv[0]);
         return 1;
     }
     const char *libpath = argv[1], *uri = argv[2], *guid = argv[3];
@@ -73,19 +94,33 @@ int main(int argc, char **argv)
     int n_inst = argc > 8 ? atoi(argv[8]) : 1;
     if (n_inst < 1 || n_inst > MAX_INST) return 1;
 
-    fmi2ValueReference set_vr[MAX_VARS], out_vr[MAX_VARS];
+    fmi2ValueReference set_vr[MAX_VARS], out_vr[MAX_VARS], int_vr[MAX_VARS];
     fmi2Real set_val[MAX_VARS];
-    size_t n_set = 0, n_out = 0;
+    fmi2Integer int_val[MAX_VARS];
+    size_t n_set = 0, n_out = 0, n_int = 0;
     if (strcmp(argv[6], "-") != 0) {
         char *sets = strdup(argv[6]);
-        for (char *tok = strtok(sets, ","); tok && n_set < MAX_VARS; tok = strtok(NULL, ",")) {
+        for (char *tok = strtok(sets, ","); tok && n_set < MAX_VARS && n_int < MAX_VARS; tok = strtok(NULL, ",")) {
             char *eq = strchr(tok, '=');
             if (!eq) return 1;
             *eq = '\0';
-            set_vr[n_set] = (fmi2ValueReference)strtoul(tok, NULL, 10);
-            set_val[n_set++] = strtod(eq + 1, NULL);
+            if (tok[0] == 'i') {
+                int_vr[n_int] = (fmi2ValueReference)strtoul(tok + 1, NULL, 10);
+                int_val[n_int++] = (fmi2Integer)strtol(eq + 1, NULL, 10);
+            } else {
+                set_vr[n_set] = (fmi2ValueReference)strtoul(tok, NULL, 10);
+                set_val[n_set++] = strtod(eq + 1, NULL);
+            }
         }
         free(sets);
+    }
+    FILE *step_sets = NULL;
+    if (argc > 9 && strcmp(argv[9], "-") != 0) {
+        step_sets = fopen(argv[9], "r");
+        if (step_sets == NULL) {
+            fprintf(stderr, "host: cannot open STEP_SETS file %s\n", argv[9]);
+            return 1;
+        }
     }
     char *outs = strdup(argv[7]);
     for (char *tok = strtok(outs, ","); tok && n_out < MAX_VARS; tok = strtok(NULL, ","))
@@ -107,6 +142,7 @@ int main(int argc, char **argv)
     simple_t terminate = (simple_t)need(lib, "fmi2Terminate");
     get_real_t get_real = (get_real_t)need(lib, "fmi2GetReal");
     set_real_t set_real = (set_real_t)need(lib, "fmi2SetReal");
+    set_integer_t set_integer = n_int ? (set_integer_t)need(lib, "fmi2SetInteger") : NULL;
     do_step_t do_step = (do_step_t)need(lib, "fmi2DoStep");
     if (strcmp(get_version(), "2.0") != 0 || strcmp(get_platform(), "default") != 0) {
         fprintf(stderr, "host: unexpected version/platform %s/%s\n", get_version(), get_platform());
@@ -125,6 +161,7 @@ int main(int argc, char **argv)
         }
         CHECK(setup(inst[k], 0, 0.0, 0.0, 1, n_steps * h), "fmi2SetupExperiment");
         CHECK(enter_init(inst[k]), "fmi2EnterInitializationMode");
+        if (n_int) CHECK(set_integer(inst[k], int_vr, n_int, int_val), "fmi2SetInteger");
         if (n_set) {
             /* instance k gets the inputs scaled by (k+1), so instances must differ */
             fmi2Real scaled[MAX_VARS];
@@ -141,6 +178,17 @@ int main(int argc, char **argv)
     fmi2Real values[MAX_VARS];
     for (int step = 0; step < n_steps; ++step) {
         double t = step * h;
+        char line[MAX_LINE];
+        if (step_sets && fgets(line, sizeof line, step_sets)) {
+            fmi2ValueReference svr[MAX_VARS];
+            fmi2Real sval[MAX_VARS];
+            int ns = parse_reals(line, svr, sval);
+            if (ns < 0) {
+                fprintf(stderr, "host: bad STEP_SETS line %d\n", step + 1);
+                return 1;
+            }
+            for (int k = 0; k < n_inst && ns > 0; ++k) CHECK(set_real(inst[k], svr, (size_t)ns, sval), "fmi2SetReal");
+        }
         for (int k = 0; k < n_inst; ++k) CHECK(do_step(inst[k], t, h, 1), "fmi2DoStep");
         printf("%.17g", t + h);
         for (int k = 0; k < n_inst; ++k) {
@@ -153,6 +201,7 @@ int main(int argc, char **argv)
         CHECK(terminate(inst[k]), "fmi2Terminate");
         free_instance(inst[k]);
     }
+    if (step_sets) fclose(step_sets);
     /* the library stays loaded: the embedded interpreter is never finalized */
     return 0;
 }

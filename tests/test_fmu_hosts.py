@@ -1,0 +1,327 @@
+"""The real ShellTire FMU in two more importers: the C host tests/c_host/host.c and
+libcosimpy (OSP libcosim), each in a subprocess, against fmpy in this process.
+
+The case: the coarse 24 x 6 mesh, the rim 15 mm below first contact with flat ground,
+rolling at 2 m/s with the matching spin, five 1 ms communication steps, the rim pose
+(x and the rotation about Y) set before every step as the master of a vehicle model
+would.  Every host gets the same inputs as exact decimal strings (repr), so
+rim.force.z and rim.force.x must agree with fmpy bit for bit: the same Python code
+(the FMU's bundled copy of tire_core in the subprocesses, the source tree's here),
+the same numba kernels, and libcosim's 1 ms step (10**6 ns / 1e9) is the same double
+as 1e-3; the FMU integrates from its own time, so a last-bit difference in the
+communication time libcosim passes would not matter either.
+
+Each subprocess starts a fresh interpreter, which compiles the numba kernels of the
+bundled tire_core cold (~20 s on one core) into its own empty NUMBA_CACHE_DIR.  A
+shared cache would not help: numba keys the cache on the source directory's path and
+libcosim unpacks the FMU into a new random directory per process.  So both hosts are
+started at once, the fmpy reference is computed meanwhile, and the module takes about
+the time of one cold compile.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import shutil
+import site
+import subprocess
+import sys
+import sysconfig
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+from fmu.build import build  # noqa: E402
+from tire_core.experiments import inflate, lowest_point  # noqa: E402
+from tire_core.tire import build_tire  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+HOST_C = ROOT / "tests" / "c_host" / "host.c"
+
+pytestmark = pytest.mark.skipif(
+    not (sys.platform.startswith("linux") and shutil.which("gcc")), reason="needs Linux and gcc"
+)
+
+MESH = {"mesh.n_around": 24, "mesh.n_across": 6}
+PRESS = 0.015          # rim 15 mm below first contact [m]
+SPEED = 2.0            # [m/s]
+H = 1e-3               # communication step [s]
+N_STEPS = 5
+COMPARED = ("rim.force.x", "rim.force.z")
+OUTPUTS = COMPARED + ("tire.deflection", "solver.init_time")
+TIMEOUT = 300          # per subprocess [s]; a cold numba compile takes ~20 s here
+
+
+# --------------------------------------------------------------------------
+# the case
+
+@pytest.fixture(scope="module")
+def fmu_file(tmp_path_factory):
+    return build(tmp_path_factory.mktemp("fmu") / "ShellTire.fmu", quiet=True)
+
+
+@pytest.fixture(scope="module")
+def md(fmu_file):
+    return read_model_description(str(fmu_file))
+
+
+@pytest.fixture(scope="module")
+def vr(md):
+    return {v.name: v.valueReference for v in md.modelVariables}
+
+
+@pytest.fixture(scope="module")
+def unzipdir(fmu_file, tmp_path_factory):
+    return Path(extract(str(fmu_file), str(tmp_path_factory.mktemp("unzipped"))))
+
+
+@pytest.fixture(scope="module")
+def case():
+    """Initial values and the per-step inputs (pose at the start of each step)."""
+    tire = build_tire(n_around=MESH["mesh.n_around"], n_across=MESH["mesh.n_across"])
+    first_contact = -float(lowest_point(tire, inflate(tire, 2.5e5).state)[2])
+    omega = SPEED / (first_contact - PRESS / 3)   # about the effective rolling radius
+    init = {"rim.pos.z": first_contact - PRESS, "rim.lin_vel.x": SPEED, "rim.ang_vel.y": omega}
+    steps = []
+    for k in range(N_STEPS):
+        t = k * H
+        a = 0.5 * omega * t
+        steps.append({"rim.pos.x": SPEED * t, "rim.rot.e0": math.cos(a), "rim.rot.e2": math.sin(a)})
+    return {"init": init, "steps": steps, "first_contact": first_contact}
+
+
+def fmpy_run(md, unzipdir, vr, case):
+    """The case through fmpy's FMU2Slave in this process: rows of OUTPUTS after each step."""
+    s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="reference")
+    s.instantiate(loggingOn=False)
+    try:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setInteger([vr[k] for k in MESH], list(MESH.values()))
+        s.setReal([vr[k] for k in case["init"]], list(case["init"].values()))
+        s.exitInitializationMode()
+        rows = []
+        for k, inputs in enumerate(case["steps"]):
+            s.setReal([vr[n] for n in inputs], list(inputs.values()))
+            s.doStep(k * H, H)
+            rows.append(s.getReal([vr[o] for o in OUTPUTS]))
+        s.terminate()
+        return rows
+    finally:
+        s.freeInstance()
+
+
+# --------------------------------------------------------------------------
+# subprocesses
+
+def _site_packages():
+    paths = list(site.getsitepackages())
+    purelib = sysconfig.get_paths()["purelib"]
+    return paths + ([purelib] if purelib not in paths else [])
+
+
+def _child_env(cache_dir):
+    """Environment of a host process: the venv's packages but not the source tree (the
+    FMU must bring its own tire_core and slave), and an empty numba cache of its own."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("LD_PRELOAD", "PYTHONHOME", "SHELLTIRE_LIBPYTHON", "PYTHONPATH", "NUMBA_CACHE_DIR")}
+    env["PYTHONPATH"] = os.pathsep.join(_site_packages())
+    env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    return env
+
+
+def numba_cache_subdir(cache_dir, package_dir):
+    """Where numba (UserProvidedCacheLocator) caches the kernels of ``package_dir``:
+    ``<dir name>_<sha1 of its absolute path>``."""
+    package_dir = os.path.abspath(package_dir)
+    return Path(cache_dir) / f"{os.path.basename(package_dir)}_{hashlib.sha1(package_dir.encode()).hexdigest()}"
+
+
+LIBCOSIM_SCRIPT = r"""
+import json, sys, time
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimManipulator import CosimManipulator
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimSlave import CosimLocalSlave
+fmu, h_ns, ints, init, steps, outs = sys.argv[1], int(sys.argv[2]), *map(json.loads, sys.argv[3:])
+log_output_level(CosimLogLevel.WARNING)
+ex = CosimExecution.from_step_size(step_size=h_ns)
+slave = CosimLocalSlave(fmu_path=fmu, instance_name="tire")
+i = ex.add_local_slave(slave)
+for vr, val in ints.items():
+    assert ex.integer_initial_value(i, int(vr), val)
+for vr, val in init.items():
+    assert ex.real_initial_value(i, int(vr), val)
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+man = CosimManipulator.create_override()
+ex.add_manipulator(man)
+rows = []
+t0 = time.perf_counter()
+for k, inputs in enumerate(steps):
+    # overrides take effect on the slave's inputs at the start of the next step
+    assert man.slave_real_values(i, [int(v) for v in inputs], list(inputs.values()))
+    assert ex.step(1), f"step {k} failed"
+    rows.append(obs.last_real_values(i, outs))
+wall = time.perf_counter() - t0
+core = sys.modules["tire_core"].__file__
+del ex, i, obs, man
+del slave
+import gc; gc.collect()
+print("RESULT " + json.dumps({"rows": rows, "wall": wall, "tire_core": core}))
+"""
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    exe = tmp_path_factory.mktemp("host") / "host"
+    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", f"-I{ROOT / 'fmu' / 'native'}", "-o", str(exe), str(HOST_C),
+                    "-ldl"], check=True, capture_output=True)
+    return exe
+
+
+@pytest.fixture(scope="module")
+def hosts(fmu_file, md, vr, unzipdir, case, c_host, tmp_path_factory):
+    """Both host processes, started together; each test waits for its own."""
+    work = tmp_path_factory.mktemp("hosts")
+    procs = {}
+    # C host: 1 instance; mesh as Integer sets; the pose per step from a file
+    sets = [f"i{vr[k]}={v}" for k, v in MESH.items()] + [f"{vr[k]}={v!r}" for k, v in case["init"].items()]
+    step_file = work / "steps.txt"
+    step_file.write_text("".join(",".join(f"{vr[k]}={v!r}" for k, v in s.items()) + "\n" for s in case["steps"]))
+    c_cache = work / "numba_c_host"
+    cmd = [str(c_host), str(unzipdir / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"),
+           (unzipdir / "resources").as_uri(), md.guid, str(N_STEPS), repr(H), ",".join(sets),
+           ",".join(str(vr[o]) for o in OUTPUTS), "1", str(step_file)]
+    procs["c_host"] = _Host(cmd, _child_env(c_cache), c_cache)
+    if _has_libcosimpy():
+        lc_cache = work / "numba_libcosim"
+        args = [json.dumps({str(vr[k]): v for k, v in MESH.items()}),
+                json.dumps({str(vr[k]): v for k, v in case["init"].items()}),
+                json.dumps([{str(vr[k]): v for k, v in s.items()} for s in case["steps"]]),
+                json.dumps([vr[o] for o in OUTPUTS])]
+        env = _child_env(lc_cache)
+        env.pop("PYTHONPATH")   # a Python host: the venv's own interpreter
+        procs["libcosim"] = _Host([sys.executable, "-c", LIBCOSIM_SCRIPT, str(fmu_file), str(round(H * 1e9)),
+                                   *args], env, lc_cache, cwd=work)
+    yield procs
+    for h in procs.values():
+        h.stop()
+
+
+class _Host:
+    """A host subprocess and a thread that collects its output and when it ended."""
+
+    def __init__(self, cmd, env, cache, cwd=None):
+        self.cache = cache
+        self.started = time.perf_counter()
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                                     cwd=cwd)
+        self.result = None
+        self.thread = threading.Thread(target=self._wait, daemon=True)
+        self.thread.start()
+
+    def _wait(self):
+        out, err = self.proc.communicate()
+        self.result = (self.proc.returncode, out, err, time.perf_counter() - self.started)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.thread.join(10)
+
+
+def _has_libcosimpy():
+    try:
+        import libcosimpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def finish(procs, name):
+    """(return code, stdout, stderr, wall time [s], numba cache dir) of a host."""
+    h = procs[name]
+    h.thread.join(max(1.0, TIMEOUT - (time.perf_counter() - h.started)))
+    if h.result is None:
+        h.stop()
+        pytest.fail(f"{name} did not finish in {TIMEOUT} s")
+    return (*h.result, h.cache)
+
+
+@pytest.fixture(scope="module")
+def reference(hosts, md, unzipdir, vr, case):
+    """fmpy in this process, computed while the hosts compile (it asks for ``hosts`` first)."""
+    return fmpy_run(md, unzipdir, vr, case)
+
+
+def _check_reference_is_the_case(rows, case):
+    # the case is the one meant: the rim stays 15 mm below first contact (tire.deflection,
+    # the FMU's unloaded radius minus the rim height; the lowest node of the inflated mesh
+    # is on its largest radius), the tire carries a few kN (4.5 kN at 20 mm on 32 x 8 in
+    # tests/test_fmu.py; 3.45 kN here), and the longitudinal force is not a trivial zero
+    defl = [r[OUTPUTS.index("tire.deflection")] for r in rows]
+    assert defl == pytest.approx([PRESS] * N_STEPS, abs=1e-9)
+    fz = [r[OUTPUTS.index("rim.force.z")] for r in rows]
+    assert all(2.5e3 < f < 5e3 for f in fz), fz
+    assert all(abs(r[OUTPUTS.index("rim.force.x")]) > 1.0 for r in rows), rows
+
+
+def _compared(rows):
+    return [[r[OUTPUTS.index(o)] for o in COMPARED] for r in rows]
+
+
+# --------------------------------------------------------------------------
+# tests
+
+def test_c_host_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, case, unzipdir, capsys):
+    rc, out, err, wall, cache = finish(hosts, "c_host")
+    assert rc == 0, err[-3000:]
+    rows = list(csv.reader(io.StringIO(out)))
+    assert rows[0][0] == "time" and len(rows) == N_STEPS + 1, out
+    got = [[float(x) for x in r] for r in rows[1:]]
+    assert [g[0] for g in got] == pytest.approx([(k + 1) * H for k in range(N_STEPS)], abs=1e-12)
+    got = [g[1:] for g in got]
+    _check_reference_is_the_case(reference, case)
+    # the host compiled the FMU's own copy of tire_core (its kernels are cached under that path)
+    bundled = numba_cache_subdir(cache, unzipdir / "resources" / "tire_core")
+    assert bundled.is_dir() and any(bundled.glob("*.nbi")), sorted(p.name for p in Path(cache).iterdir())
+    assert _compared(got) == _compared(reference)    # bit-identical
+    init = got[0][OUTPUTS.index("solver.init_time")]
+    with capsys.disabled():
+        print(f"\n  C host: cold init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
+              f"Fz {got[-1][1]:.6f} N, Fx {got[-1][0]:.6f} N after {N_STEPS} steps = fmpy bit for bit")
+
+
+def test_libcosimpy_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, case, capsys):
+    if "libcosim" not in hosts:
+        pytest.skip("libcosimpy is not installed")
+    rc, out, err, wall, _ = finish(hosts, "libcosim")
+    assert rc == 0, err[-3000:]
+    assert "error" not in err.lower(), err[-3000:]
+    lines = [ln for ln in out.splitlines() if ln.startswith("RESULT ")]
+    assert lines, out + err
+    res = json.loads(lines[-1][len("RESULT "):])
+    got = res["rows"]
+    assert len(got) == N_STEPS
+    _check_reference_is_the_case(reference, case)
+    # libcosim unpacks the FMU itself; the slave ran on that copy's tire_core
+    assert "resources" in res["tire_core"] and str(ROOT) not in res["tire_core"], res["tire_core"]
+    assert _compared(got) == _compared(reference)    # bit-identical
+    init = got[0][OUTPUTS.index("solver.init_time")]
+    with capsys.disabled():
+        print(f"\n  libcosim: cold init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
+              f"Fz {got[-1][1]:.6f} N = fmpy bit for bit")
