@@ -136,3 +136,31 @@ def test_material_damping_gives_the_rayleigh_damping_ratio():
     zeta = np.log(peaks[0] / peaks[-1]) / (2 * np.pi * (len(peaks) - 1))
     assert abs(zeta / zeta_target - 1) < 0.05, f"damping ratio {zeta:.5f} vs {zeta_target}"
     assert np.all(np.diff(E) <= 1e-12 * E[0]), "energy must not grow with damping"
+
+
+def test_rim_moment_of_a_spin_up_in_the_air_is_the_tire_inertia_torque():
+    """A rim spun up at a constant angular acceleration alpha, its spin rate updated at
+    each 1 ms communication step (as a vehicle master does): the moment of the tire on
+    the rim is -I alpha, with I the tire's moment of inertia about the axle from its
+    mass matrix (quasi-rigid: the first torsional mode is far above 1/(1 ms)).  Before
+    the prescribed nodes took the rim's own velocity, the midpoint recursion made their
+    velocities ring and the moment came out with the wrong sign."""
+    from tire_core.force_element import TireForceElement
+    from tire_core.mass import MassMatrix
+    tire = build_tire(n_around=24, n_across=6)
+    fe = TireForceElement(tire, gravity=0.0).initialize([0.0, 0.0, 2.0])
+    st = fe.state
+    mm = MassMatrix(tire.model)
+    V = np.cross([0.0, 1.0, 0.0], st.X - [0.0, 0.0, 2.0])
+    W = np.cross([0.0, 1.0, 0.0], st.D)
+    I = mm.angular_momentum(st.X, st.D, V, W, about=(0.0, 0.0, 2.0))[1]
+    alpha, H = 500.0, 1e-3
+    th = om = 0.0
+    My = []
+    for k in range(12):
+        om1 = om + alpha * H
+        wm = 0.5 * (om + om1)
+        out = fe.advance(H, [0.0, 0.0, 2.0], [np.cos(th / 2), 0.0, np.sin(th / 2), 0.0], [0, 0, 0], [0.0, wm, 0.0])
+        My.append(out["moment"][1])
+        th, om = th + wm * H, om1
+    assert np.mean(My[4:]) == pytest.approx(-I * alpha, rel=0.05)

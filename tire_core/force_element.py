@@ -282,7 +282,15 @@ class TireForceElement:
         n = max(1, int(np.ceil(h / self.dt * (1.0 - 1e-12))))
         self.rim.set(t0, c, q, v, w)
         self.integrator._lu = None
-        st = self.state
+        # the bead nodes start the step with the velocity of the new rim motion.  Left to
+        # the midpoint recursion (V1 = 2 dX/dt - V0) they would ring whenever the rim
+        # velocity changes between communication steps, and the ringing enters the rim
+        # reaction as a spurious inertia force proportional to the change (it turned a
+        # vehicle's wheel spin unstable).  Within the step the recursion is kept, so the
+        # discrete momentum balance of the step holds exactly.
+        st = self.state.copy()
+        b = self.tire.bead
+        st.V[b], st.W[b] = self.rim.velocity(t0)
         F = M = None
         iters = 0
         try:
