@@ -112,7 +112,7 @@ class ShellTire(Fmi2Slave):
         self.out = {k: 0.0 for k in ("rim.force.x", "rim.force.y", "rim.force.z", "rim.moment.x", "rim.moment.y",
                                      "rim.moment.z", "contact.force.x", "contact.force.y", "contact.force.z",
                                      "tire.deflection", "energy.kinetic", "energy.strain", "energy.pressure",
-                                     "energy.total", "solver.init_time", "init.rim_height")}
+                                     "energy.total", "solver.init_time", "init.rim_height", "tire.unloaded_radius")}
         self.out.update({"contact.points": 0, "solver.iterations": 0})
         O = self._output
         for c in "xyz":
@@ -130,6 +130,7 @@ class ShellTire(Fmi2Slave):
         O(Real, "energy.total", "kinetic + strain + pressure potential [J]")
         O(Real, "init.rim_height", "rim centre height at the start: the input rim.pos.z, or the height "
                                    "found for init.vertical_load; give it as rim.pos.z from then on [m]")
+        O(Real, "tire.unloaded_radius", "outer radius of the inflated tire, unloaded [m]")
         O(Real, "solver.init_time", "wall time of the initialization (mesh, compile, inflate, press) [s]")
         self.element = None
         self.initialized = False
@@ -196,6 +197,7 @@ class ShellTire(Fmi2Slave):
                                 vertical_load=load if load > 0 else None)
         self.out["init.rim_height"] = float(self.element.initial_position[2])
         self.inp["rim.pos.z"] = self.out["init.rim_height"]
+        self.out["tire.unloaded_radius"] = float(self.element.unloaded_radius)
         self._publish(self.element.outputs)
         self.initialized = True
         self.out["solver.init_time"] = time.perf_counter() - t0

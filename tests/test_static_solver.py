@@ -167,3 +167,19 @@ def test_node_on_two_symmetry_planes_keeps_its_director_on_their_intersection():
     D /= np.linalg.norm(D, axis=1, keepdims=True)
     D2, T2 = cons.apply_to_directors(D, nodal_bases(D))
     assert np.allclose(D2[0], [0, 0, 1])
+
+
+def test_a_chattering_contact_stops_the_path_instead_of_creeping_for_ever():
+    """Pressing a coarse tire (16 x 5) onto a sine road, Newton fails and succeeds in
+    turn as contact points chatter in and out near load factor 0.61; each success used
+    to reset the cut count, so the increments shrank without end and the call never
+    returned.  It now stops, names the load factor, and says why."""
+    from tire_core.errors import ConvergenceError
+    from tire_core.force_element import TireForceElement
+    from tire_core.road import Sine
+    from tire_core.tire import build_tire
+    tire = build_tire(n_around=16, n_across=5)
+    R0 = TireForceElement(tire, road=Sine(0.01, 1.0)).initialize([0.0, 0.0, 2.0]).unloaded_radius
+    fe = TireForceElement(tire, road=Sine(0.01, 1.0), contact_points=4)
+    with pytest.raises(ConvergenceError, match=r"stalled at load factor 0\.\d+: increments below"):
+        fe.initialize([0.0, 0.0, R0], [1, 0, 0, 0], [20 / 3.6, 0, 0], [0, 17.2, 0], vertical_load=5344.62)

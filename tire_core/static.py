@@ -219,6 +219,9 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
     result = StaticResult(state=st)
     lam = 0.0
     dlam = targets[0]
+    # smallest increment worth trying: below it Newton failing and succeeding in turn
+    # (a contact point chattering in and out) would creep on for ever
+    min_dlam = targets[0] * 0.5 ** max_cuts
     for target in targets:
         dlam = min(dlam, target - lam)
         cuts = 0
@@ -237,6 +240,11 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
                     result.state = st
                     return result
                 dlam *= 0.5
+                if dlam < min_dlam:
+                    result.message = (f"stalled at load factor {lam:.6g}: increments below {min_dlam:.3g} keep "
+                                      f"failing ({reason})")
+                    result.state = st
+                    return result
                 continue
             cuts = 0
             lam, st = trial_lam, trial
