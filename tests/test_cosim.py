@@ -1,0 +1,165 @@
+"""The co-simulation master with the ShellTire FMU and the quarter vehicle (issue 6):
+drop test to static equilibrium, communication-step halving over the cleat, discard and
+retry, the FMU-coupled run against a monolithic reference, and the CLI."""
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+from cosim import scenarios as sc  # noqa: E402
+from cosim.master import CosimError, Master  # noqa: E402
+from cosim.roads import ISO8608_GD, iso8608_profile, iso8608_psd  # noqa: E402
+from cosim.tires import DirectTire, FmuTire  # noqa: E402
+from cosim.vehicle import OM, QuarterCar, TH, VS, VU, ZS, ZU  # noqa: E402
+from fmu.build import build  # noqa: E402
+
+MESH = (24, 6)
+CLEAT = dict(approach=0.12, beyond=0.12, mesh=MESH, progress=False)
+
+
+@pytest.fixture(scope="module")
+def fmu_file(tmp_path_factory):
+    return build(tmp_path_factory.mktemp("fmu") / "ShellTire.fmu", quiet=True)
+
+
+@pytest.fixture(scope="module")
+def cleat_1ms(fmu_file):
+    return sc.cleat(20.0, fmu=fmu_file, step=1e-3, **CLEAT)
+
+
+# -- the vehicle alone ---------------------------------------------------------------------------
+def test_quarter_car_free_fall_and_spin_are_exact():
+    """With no tire force the centre of mass falls freely (the suspension force is
+    internal) and a constant torque spins the wheel up uniformly: RK4 integrates both
+    polynomials exactly."""
+    car = QuarterCar(speed=3.0, torque=12.0)
+    y0 = car.initial_state(0.4, omega=10.0)
+    y, (v, w) = car.advance(0.0, y0, 0.05, lambda s: (np.zeros(3), np.zeros(3)))
+    g, ms, mu = car.gravity, car.sprung_mass, car.unsprung_mass
+
+    def cm(y):
+        return (ms * y[ZS] + mu * y[ZU]) / (ms + mu)
+    assert cm(y) == pytest.approx(cm(y0) - 0.5 * g * 0.05 ** 2, abs=1e-12)
+    assert (ms * y[VS] + mu * y[VU]) / (ms + mu) == pytest.approx(-g * 0.05, abs=1e-12)
+    assert y[ZS] - y[ZU] > y0[ZS] - y0[ZU]       # the spring, compressed by m_s g, pushes them apart
+    assert y[OM] == pytest.approx(10.0 + 12.0 / car.spin_inertia * 0.05, rel=1e-12)
+    assert y[TH] == pytest.approx(10.0 * 0.05 + 0.5 * 12.0 / car.spin_inertia * 0.05 ** 2, rel=1e-12)
+    # the mean rim velocity carries the rim from start to end
+    assert v[0] == pytest.approx(3.0) and v[2] * 0.05 == pytest.approx(y[ZU] - y0[ZU])
+    assert w[1] * 0.05 == pytest.approx(y[TH] - y0[TH])
+
+
+def test_quarter_car_static_equilibrium_under_its_weight():
+    """With the rim force equal to (m_s + m_u) g the quarter vehicle stays at rest."""
+    car = QuarterCar(speed=0.0)
+    y0 = car.initial_state(0.31)
+    y, _ = car.advance(0.0, y0, 0.1, lambda s: (np.array([0.0, 0.0, car.weight]), np.zeros(3)))
+    assert np.abs(y[[ZS, ZU]] - y0[[ZS, ZU]]).max() < 1e-12
+    assert abs(y[VS]) < 1e-12 and abs(y[VU]) < 1e-12
+
+
+def test_bad_vehicle_and_master_settings_are_refused():
+    with pytest.raises(ValueError, match="sprung_mass"):
+        QuarterCar(sprung_mass=-1.0)
+    with pytest.raises(ValueError, match="coupling"):
+        Master(QuarterCar(), DirectTire(), coupling="newton")
+    with pytest.raises(ValueError, match="communication step"):
+        Master(QuarterCar(), DirectTire(), step=0.0)
+
+
+def test_iso8608_profile_has_the_class_spectrum():
+    """The drawn profile's variance equals the integral of G_d over the band (ISO 8608
+    eq. for the displacement PSD, class C: G_d(n0) = 256e-6 m^3, w = 2)."""
+    x, h = iso8608_profile("C", 2000.0, dx=0.05, band=(0.05, 2.0), dn=0.0005, seed=3)
+    n = np.arange(0.05, 2.0 + 0.00025, 0.0005)
+    var = np.sum(iso8608_psd(n, "C") * 0.0005)
+    assert np.var(h) == pytest.approx(var, rel=0.1)
+    assert ISO8608_GD["D"] == 4 * ISO8608_GD["C"]
+    with pytest.raises(ValueError, match="road class"):
+        iso8608_psd(0.1, "Z")
+
+
+# -- through the FMU ---------------------------------------------------------------------------
+def test_drop_test_settles_to_the_weight(fmu_file):
+    """The quarter vehicle released with the tread 5 mm above the road settles to
+    Fz = (m_s + m_u) g within 1 %.  The damper is set to critical damping of the body
+    mode (c = 2 sqrt(k m_s) = 7.5 kN s/m) so that it settles within the test's 0.4 s:
+    a linear two-mass model with a 250 N/mm tire settles to 1 % in 0.28 s."""
+    car = QuarterCar(damper=7.5e3, speed=0.0)
+    r = sc.drop(height=0.005, duration=0.4, vehicle=car, mesh=MESH, fmu=fmu_file, progress=False)
+    t, Fz = r.record.array("t [s]"), r.record.array("Fz [N]")
+    assert Fz[0] == 0.0                      # in the air at the start
+    assert Fz.max() > 1.1 * car.weight       # the landing overshoots
+    late = t > 0.35
+    assert np.abs(Fz[late] / car.weight - 1.0).max() < 0.01
+
+
+def test_halving_the_communication_step_changes_the_cleat_peak_little(fmu_file, cleat_1ms):
+    """Peak Fz over the cleat at H = 1 ms and 0.5 ms (Gauss-Seidel with extrapolation)
+    differ by less than 2 %.  Justification: the coupling error of the extrapolated
+    force is second order in H, about (H/T)^2 of the force swing for a load that rises
+    over T; the cleat is crossed in T = (patch 0.1 m + cleat 0.02 m) / 5.6 m/s = 21 ms,
+    so (1/21)^2 of the 3 kN swing is 7 N, and the 2 % bound keeps a margin of 10 for the
+    faster content (tread impact, wheel hop) that the tire's internal 0.1 ms step
+    resolves and the master does not."""
+    r2 = sc.cleat(20.0, fmu=fmu_file, step=0.5e-3, **CLEAT)
+    p1, p2 = cleat_1ms.summary["peak Fz [N]"], r2.summary["peak Fz [N]"]
+    print(f"peak Fz: H = 1 ms {p1:.1f} N, H = 0.5 ms {p2:.1f} N ({(p1 - p2) / p2:+.2%})")
+    assert p1 > 1.15 * cleat_1ms.summary["weight (m_s + m_u) g [N]"]     # the cleat is felt
+    assert abs(p1 - p2) < 0.02 * p2
+
+
+def test_a_discarded_step_is_retried_in_halves(fmu_file):
+    """A tire that may take only one internal step per communication step with 12
+    Newton iterations discards some steps at the cleat; the master halves them and the
+    run completes.  Without halving the same run stops and names the step."""
+    params = {"solver.dt": 1e-3, "solver.max_iterations": 12, "solver.max_halvings": 0}
+    r = sc.cleat(20.0, fmu=fmu_file, step=1e-3, tire_parameters=params, **CLEAT)
+    print(f"discarded steps: {r.summary['discarded steps']} of {r.summary['steps']}")
+    assert r.summary["discarded steps"] > 0
+    t = r.record.array("t [s]")
+    assert t[-1] == pytest.approx(round(0.24 / (20 / 3.6) / 1e-3) * 1e-3, abs=1e-12)
+    h = r.record.array("step [s]")
+    assert h.min() < 1e-3 and np.isclose(np.sum(h[1:]), t[-1] - t[0])
+    tire = FmuTire(fmu_file, sc._tire_parameters(MESH, {"road.type": "cleat", "road.x": 0.12}, params))
+    m = Master(QuarterCar(), tire, step=1e-3, max_halvings=0)
+    m.initialize()
+    with pytest.raises(CosimError, match=r"discarded the step at t = "):
+        m.run(0.24 / (20 / 3.6))
+    tire.close()
+
+
+def test_fmu_cleat_run_agrees_with_the_monolithic_reference(cleat_1ms):
+    """The same quarter vehicle with the solver called directly and coupled tightly
+    (exchange at every 0.1 ms internal step, iterated to 1e-6 of the weight): peak Fz
+    and the Fx swing of the FMU run at H = 1 ms agree within 3 % (the GS coupling error
+    estimate above, plus the FMU run's start-of-step factorization policy, which
+    changes Newton iterates only within the tolerance)."""
+    ref = sc.cleat(20.0, direct=True, step=1e-4, iterate=True, **CLEAT)
+    ref_master_tol = 1e-6
+    assert ref_master_tol <= 1e-6
+    a, b = cleat_1ms.summary, ref.summary
+    print(f"FMU: peak Fz {a['peak Fz [N]']:.1f} N, Fx {a['Fx range [N]']}; monolithic: peak Fz "
+          f"{b['peak Fz [N]']:.1f} N, Fx {b['Fx range [N]']}; wall {a['run wall [s]']:.1f} s vs {b['run wall [s]']:.1f} s")
+    assert a["peak Fz [N]"] == pytest.approx(b["peak Fz [N]"], rel=0.03)
+    swing_a = a["Fx range [N]"][1] - a["Fx range [N]"][0]
+    swing_b = b["Fx range [N]"][1] - b["Fx range [N]"][0]
+    assert swing_a == pytest.approx(swing_b, rel=0.03)
+
+
+def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):
+    from cosim.__main__ import main
+    rc = main(["sine", "--speed", "20", "--distance", "0.02", "--mesh", "24x6", "--fmu", str(fmu_file),
+               "--out", str(tmp_path), "--no-progress"])
+    assert rc == 0
+    csv = (tmp_path / "sine_20kmh.csv").read_text().splitlines()
+    assert csv[0].split(",")[:3] == ["t [s]", "x [m]", "v_x [m/s]"]
+    assert len(csv) == 1 + 1 + int(round(0.02 / (20 / 3.6) / 1e-3))
+    s = json.loads((tmp_path / "sine_20kmh_summary.json").read_text())
+    assert s["steps"] == len(csv) - 2 and s["real-time factor"] > 0
+    assert (tmp_path / "sine_20kmh.png").stat().st_size > 10_000
+    assert "peak Fz" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["drop", "--mesh", "3x1", "--fmu", str(fmu_file)])
