@@ -7,7 +7,6 @@ monolithic reference and the overhead benchmark).  Both have one interface:
 is then as it was at ``t``), ``outputs()``, ``get_state()``, ``set_state(s)``,
 ``free_state(s)``, ``close()``; ``wall`` is the time spent inside the tire [s].
 """
-import ctypes
 import hashlib
 import os
 import time
@@ -73,7 +72,6 @@ class FmuTire:
         from fmpy import read_model_description
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
         import fmpy
         self.md = md = read_model_description(str(fmu))
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -85,12 +83,13 @@ class FmuTire:
         self.log = []
 
         def logger(env, name, status, category, message):
-            self.log.append((int(status), message.decode(errors="replace")))
+            # the text comes as the format with '%' doubled; no fmpy logger proxy, which
+            # is one per process and would dangle once this instance is collected
+            self.log.append((int(status), message.decode(errors="replace").replace("%%", "%")))
         self._cb = fmi2CallbackFunctions()
         self._cb.logger = fmi2CallbackLoggerTYPE(logger)
         self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        addLoggerProxy(ctypes.byref(self._cb))
         d = unzip_dir or unzip_cached(fmu)
         self.s = FMU2Slave(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.coSimulation.modelIdentifier,
                            instanceName=instance_name)

@@ -162,7 +162,7 @@ class ShellTire(Fmi2Slave):
 
     # -- life cycle ----------------------------------------------------------------------------
     def _road(self):
-        from tire_core.road import Cleat, Flat, Grid, Ramp, Sine, Step
+        from tire_core.road import Cleat, Flat, Ramp, Sine, Step
         p = self.par
         t = p["road.type"].strip().lower()
         z0 = p["road.z0"]

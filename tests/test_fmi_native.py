@@ -60,22 +60,21 @@ fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus""".split()
 
 
 # --------------------------------------------------------------------------
-# logger: one callbacks struct for the module (fmpy's formatting proxy is process-wide)
+# logger: one callbacks struct for the module.  No fmpy logger proxy: it keeps one
+# process-wide pointer to the last Python logger registered, which dangles once that
+# logger is collected.  The FMU passes its text as the format with '%' doubled.
 
 LOG: list[tuple[str, int, str, str]] = []
 
 
 def _logger(env, name, status, category, message):
-    LOG.append((name.decode(), int(status), category.decode(), message.decode(errors="replace")))
+    LOG.append((name.decode(), int(status), category.decode(), message.decode(errors="replace").replace("%%", "%")))
 
 
 CALLBACKS = fmi2CallbackFunctions()
 CALLBACKS.logger = fmi2CallbackLoggerTYPE(_logger)
 CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
 CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-from fmpy.logging import addLoggerProxy  # noqa: E402
-
-addLoggerProxy(ctypes.byref(CALLBACKS))
 
 
 def logs(name, min_status=0):

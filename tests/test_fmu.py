@@ -1,7 +1,6 @@
 """The ShellTire FMU (issue 5): build and validation, fmpy's simulate_fmu and an own
 FMU2Slave loop, the static force against the standalone solver, FMU state, failures and
 several instances."""
-import ctypes
 
 import numpy as np
 import pytest
@@ -27,17 +26,14 @@ LOG = []
 
 
 def _logger(env, name, status, category, message):
-    LOG.append((int(status), message.decode(errors="replace")))
+    # the FMU passes the text as the format with '%' doubled (no variadic arguments)
+    LOG.append((int(status), message.decode(errors="replace").replace("%%", "%")))
 
 
 CALLBACKS = fmi2CallbackFunctions()
 CALLBACKS.logger = fmi2CallbackLoggerTYPE(_logger)
 CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
 CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-# the FMU logs printf-style ("%s", message): fmpy's proxy formats before our logger sees it
-from fmpy.logging import addLoggerProxy  # noqa: E402
-
-addLoggerProxy(ctypes.byref(CALLBACKS))
 
 
 @pytest.fixture(scope="module")

@@ -184,8 +184,26 @@ typedef struct {
 static void log_text(const Instance *inst, fmi2Status status, const char *category, const char *text)
 {
     if (inst != NULL && inst->cb.logger != NULL) {
+        /* The message is passed as the format itself, with every '%' doubled, and no
+         * variadic arguments: a host that formats it (as FMI 2.0 says) prints the text,
+         * and a host that cannot format variadic calls (a ctypes callback without
+         * fmpy's process-wide logger proxy) still receives the whole text. */
+        size_t n = strlen(text), k = 0;
+        char *esc = (char *)malloc(2 * n + 1);
+        if (esc == NULL) {
+            inst->cb.logger(inst->cb.componentEnvironment, inst->name ? inst->name : "", status,
+                            category ? category : "logAll", "(out of memory formatting a log message)");
+            return;
+        }
+        for (size_t i = 0; i < n; i++) {
+            if (text[i] == '%')
+                esc[k++] = '%';
+            esc[k++] = text[i];
+        }
+        esc[k] = '\0';
         inst->cb.logger(inst->cb.componentEnvironment, inst->name ? inst->name : "", status,
-                        category ? category : "logAll", "%s", text);
+                        category ? category : "logAll", esc);
+        free(esc);
     } else {
         fprintf(stderr, "[%s] %s: %s\n", inst && inst->name ? inst->name : "shelltire-fmi2",
                 category ? category : "logAll", text);
