@@ -28,6 +28,7 @@ def main(argv=None):
     ap.add_argument("--window", type=float, default=0.02)
     ap.add_argument("--dt", type=float, default=1e-4)
     ap.add_argument("--run-in", type=float, default=0.005)
+    ap.add_argument("--save", default=None, help="write t, force, moment, iterations to this .npz file")
     a = ap.parse_args(argv)
     tire = build_tire(n_around=a.around, n_across=a.across)
     v = 20 / 3.6
@@ -69,6 +70,9 @@ def main(argv=None):
           f"rest (LU solves, updates, bookkeeping) {(wall - asm - lu) / wall:.0%}")
     print(f"free-rolling slip {slip:+.4f} relative to speed/(R0 - deflection/3), found in {t_cal:.0f} s (untimed)")
     print(f"peak Fz {r.force[:, 2].max():.0f} N, Fx range {r.force[:, 0].min():.0f}..{r.force[:, 0].max():.0f} N")
+    if a.save:
+        np.savez(a.save, t=r.t, force=r.force, moment=r.moment, iterations=r.iterations, factorizations=nfact,
+                 slip=slip)
 
 
 if __name__ == "__main__":
