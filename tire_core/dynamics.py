@@ -118,11 +118,25 @@ class MidpointIntegrator:
     reuse : bool
         Reuse the factorized Jacobian while the residual falls by at least ``contraction``
         per iteration (a modified Newton), refresh it otherwise.
+    predictor : {"chord", "velocity"}
+        Start of Newton's iteration.  "velocity": ``q_n + dt v_n``.  "chord" (default):
+        ``q_n + dt (q_n - q_{n-1})/dt_{n-1}`` when the step continues the previous one (the
+        mean velocity of the last step), else as "velocity".  The midpoint rule does not
+        damp its highest frequencies, and the end velocities of nodes held by contact and
+        friction alternate in sign from step to step while the positions move smoothly;
+        the chord follows the positions and starts the slip velocities of the friction
+        law within its regularisation width, where the endpoint velocity does not (about
+        half the Newton iterations and a tenth of the factorizations in the cleat run).
+        Only the starting guess changes: convergence is judged on the same residual.
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
-                 reuse=True, contraction=0.2, load_factor=None, damping=0.0):
+                 reuse=True, contraction=0.2, load_factor=None, damping=0.0, predictor="chord"):
         self.model = model
+        if predictor not in ("chord", "velocity"):
+            raise ModelError(f"predictor {predictor!r} must be 'chord' or 'velocity'")
+        self.predictor = predictor
+        self._last = None     # (state returned by the last step, its start velocities)
         if not np.isfinite(damping) or damping < 0:
             raise ModelError(f"damping time {damping!r} must be finite and >= 0 [s]")
         self.damping = float(damping)
@@ -172,12 +186,30 @@ class MidpointIntegrator:
         """
         if not np.isfinite(dt) or dt <= 0:
             raise ModelError(f"time step {dt!r} must be finite and > 0 [s]")
+        chord = self.predictor == "chord" and self._last is not None and self._last[0] is state
+        new, info = self._step(state, dt, chord)
+        if new is None and chord:
+            # the chord start failed (an impact within the step): start again from the
+            # endpoint velocity before the caller halves the step
+            new, info2 = self._step(state, dt, False)
+            info2.iterations += info.iterations
+            info2.factorizations += info.factorizations
+            info2.residuals = info.residuals + info2.residuals
+            info = info2
+        return new, info
+
+    def _step(self, state, dt, chord):
         m = self.model
         t1 = state.t + dt
         X0, D0, V0, W0 = state.X, state.D, state.V, state.W
-        # predictor: constant velocity; directors turned along their rate
-        X1 = X0 + dt * V0
-        beta = dt * np.einsum("ncj,nc->nj", state.T, W0)
+        # predictor: constant velocity -- the mean velocity of the previous step when this
+        # step continues it (see ``predictor``); directors turned along their rate
+        Vp, Wp = V0, W0
+        if chord:
+            Vp = 0.5 * (V0 + self._last[1])
+            Wp = 0.5 * (W0 + self._last[2])
+        X1 = X0 + dt * Vp
+        beta = dt * np.einsum("ncj,nc->nj", state.T, Wp)
         D1, T1 = update_directors(D0, state.T, beta)
         X1[self.held_trans] = X0[self.held_trans]
         D1[self.held_dir], T1[self.held_dir] = D0[self.held_dir], state.T[self.held_dir]
@@ -211,6 +243,7 @@ class MidpointIntegrator:
                 V1[self.held_trans] = 0.0
                 W1[self.held_dir] = 0.0
                 new = DynamicState(t1, X1, D1, V1, W1, T1)
+                self._last = (new, V0, W0)
                 return new, StepInfo(True, it, nfact, res, "converged", Wst, r6)
             if it == self.max_iter:
                 break
