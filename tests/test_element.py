@@ -137,6 +137,20 @@ def test_director_update_is_the_exponential_map():
         assert np.allclose(Dn[0], expect, atol=1e-15)
 
 
+def test_director_update_kernel_matches_the_array_form(rng):
+    """The numba loop of update_directors does what the array form with rotate() does,
+    for large, small (series branch) and zero increments."""
+    from tire_core.director import _update_directors_numpy
+    D = rng.normal(size=(200, 3))
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    T = nodal_bases(D)
+    for scale in (1.0, 1e-4, 1e-10, 0.0):
+        beta = rng.normal(size=(200, 2)) * scale
+        Dn, Tn = update_directors(D, T, beta)
+        Dr, Tr = _update_directors_numpy(D, T, beta)
+        assert np.abs(Dn - Dr).max() < 1e-15 and np.abs(Tn - Tr).max() < 1e-15
+
+
 def test_internal_force_is_reduced_consistently(rng):
     """reduce_force is P^T f: translations unchanged, director part projected on (t1, t2)."""
     f6 = rng.normal(size=(5, 6))

@@ -21,6 +21,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .assembly import DofMap, internal
 from .constraints import Constraints
@@ -291,13 +292,8 @@ class MidpointIntegrator:
         m, dofs = self.model, self.dofs
         Xm = 0.5 * (X0 + X1)
         Dm = 0.5 * (D0 + D1)
-        dm_len = np.linalg.norm(Dm, axis=1)
-        mhat = Dm / dm_len[:, None]
         # left basis: T1 projected orthogonal to the midpoint director, orthonormalised
-        t1 = T1[:, :, 0] - np.einsum("nc,nc->n", T1[:, :, 0], mhat)[:, None] * mhat
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        t2 = np.cross(mhat, t1)
-        Tm = np.stack([t1, t2], axis=2)
+        Tm, mhat, dm_len = _midpoint_basis(Dm, T1)
         f6 = np.zeros((m.n_nodes, 6))
         data = np.zeros(dofs.nnz) if want_tangent else np.zeros(0)
         pos = dofs.pos if want_tangent else np.zeros((0, 20, 20), np.int64)
@@ -312,26 +308,67 @@ class MidpointIntegrator:
         if self.loads is not None:
             ext = self.loads.force_step(X0, D0, X1, D1, lam, dt)
             r6 -= ext
-        r5 = np.empty((m.n_nodes, 5))
-        r5[:, :3] = r6[:, :3]
-        r5[:, 3:] = np.einsum("ncj,nc->nj", Tm, r6[:, 3:])
+        r5 = _reduce(r6, Tm)
         if want_tangent:
             self.mass.add_tangent(2.0 / dt ** 2, Tm, T1, pos, data)
             if self.loads is not None:
                 self.loads.add_tangent_step(X0, D0, X1, D1, Tm, T1, lam, dt, dofs, data)
             # derivative of the projector onto the plane orthogonal to d_{n+1/2}
-            c = -np.einsum("nc,nc->n", mhat, r6[:, 3:]) / (2.0 * dm_len)
-            for i in range(2):
-                for j in range(2):
-                    val = c * np.einsum("nc,nc->n", Tm[:, :, i], T1[:, :, j])
-                    p = dofs.dir_block_pos[:, i, j]
-                    ok = p >= 0
-                    np.add.at(data, p[ok], val[ok])
+            _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
         scale = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
         # round-off of the inertia term: the positions enter as differences over dt^2
         inertia_noise = 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
                                               + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
         return r5, r6, data, Wst, scale, float(np.hypot(np.sqrt(noise[0]), inertia_noise))
+
+
+@njit(cache=True)
+def _midpoint_basis(Dm, T1):
+    """Unit midpoint directors mhat = Dm/|Dm|, |Dm|, and the basis Tm (nn, 3, 2): t1 of T1
+    projected orthogonal to mhat and normalised, t2 = mhat x t1."""
+    nn = Dm.shape[0]
+    Tm = np.empty((nn, 3, 2))
+    mhat = np.empty((nn, 3))
+    dm_len = np.empty(nn)
+    for n in range(nn):
+        L = np.sqrt(Dm[n, 0] ** 2 + Dm[n, 1] ** 2 + Dm[n, 2] ** 2)
+        m0, m1, m2 = Dm[n, 0] / L, Dm[n, 1] / L, Dm[n, 2] / L
+        p = T1[n, 0, 0] * m0 + T1[n, 1, 0] * m1 + T1[n, 2, 0] * m2
+        u0, u1, u2 = T1[n, 0, 0] - p * m0, T1[n, 1, 0] - p * m1, T1[n, 2, 0] - p * m2
+        r = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        u0, u1, u2 = u0 / r, u1 / r, u2 / r
+        Tm[n, 0, 0], Tm[n, 1, 0], Tm[n, 2, 0] = u0, u1, u2
+        Tm[n, 0, 1] = m1 * u2 - m2 * u1
+        Tm[n, 1, 1] = m2 * u0 - m0 * u2
+        Tm[n, 2, 1] = m0 * u1 - m1 * u0
+        mhat[n, 0], mhat[n, 1], mhat[n, 2] = m0, m1, m2
+        dm_len[n] = L
+    return Tm, mhat, dm_len
+
+
+@njit(cache=True)
+def _reduce(r6, T):
+    """Reduced residual (nn, 5): translations, and the director part projected on T."""
+    nn = r6.shape[0]
+    r5 = np.empty((nn, 5))
+    for n in range(nn):
+        r5[n, 0], r5[n, 1], r5[n, 2] = r6[n, 0], r6[n, 1], r6[n, 2]
+        for j in range(2):
+            r5[n, 3 + j] = T[n, 0, j] * r6[n, 3] + T[n, 1, j] * r6[n, 4] + T[n, 2, j] * r6[n, 5]
+    return r5
+
+
+@njit(cache=True)
+def _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dir_block_pos, data):
+    """Nodal 2x2 blocks ``c_n Tm_i . T1_j`` with ``c_n = -mhat . f_d / (2 |Dm|)``: the
+    derivative of the projection on the plane orthogonal to d_{n+1/2}."""
+    for n in range(mhat.shape[0]):
+        c = -(mhat[n, 0] * r6[n, 3] + mhat[n, 1] * r6[n, 4] + mhat[n, 2] * r6[n, 5]) / (2.0 * dm_len[n])
+        for i in range(2):
+            for j in range(2):
+                p = dir_block_pos[n, i, j]
+                if p >= 0:
+                    data[p] += c * (Tm[n, 0, i] * T1[n, 0, j] + Tm[n, 1, i] * T1[n, 1, j] + Tm[n, 2, i] * T1[n, 2, j])
 
 
 def simulate(integrator, state, dt, t_end, max_halvings=6, callback=None):
