@@ -137,6 +137,21 @@ def test_director_update_is_the_exponential_map():
         assert np.allclose(Dn[0], expect, atol=1e-15)
 
 
+def test_direct_strain_kernel_matches_the_strain_forms(rng):
+    """_strains_direct (from the kinematic vectors) gives the strains and gradients of the
+    sparse forms C_k of tire_core.shape, which the kernels used before."""
+    from tire_core.element import NF, _strains, _strains_direct
+    from tire_core.shape import FORM_COLS, FORM_PTR, FORM_ROWS, FORM_VALS
+    for _ in range(20):
+        Xe = rng.normal(size=(8, 3))
+        s0 = rng.normal(size=NF)
+        s1, B1 = np.empty(NF), np.empty((NF, 8, 3))
+        s2, B2 = np.empty(NF), np.full((NF, 8, 3), np.nan)
+        _strains(Xe, s0, FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, s1, B1)
+        _strains_direct(Xe, s0, s2, B2)
+        assert np.abs(s1 - s2).max() < 1e-14 and np.abs(B1 - B2).max() < 1e-14
+
+
 def test_director_update_kernel_matches_the_array_form(rng):
     """The numba loop of update_directors does what the array form with rotate() does,
     for large, small (series branch) and zero increments."""

@@ -58,6 +58,108 @@ def _strains(Xe, s0e, ptr, rows, cols, vals, s, B):
         s[k] = 0.5 * e - s0e[k]
 
 
+def _direct_constants():
+    """Shape derivatives at the Gauss points and the shear tying data for _strains_direct."""
+    dN = np.empty((N_GP, 2, 4))
+    for g, (x1, x2) in enumerate(XI_GAUSS):
+        _, d1, d2 = shape(x1, x2)
+        dN[g, 0], dN[g, 1] = d1, d2
+    NA, dN1A, _ = shape(0.0, -1.0)
+    NC, dN1C, _ = shape(0.0, 1.0)
+    ND, _, dN2D = shape(-1.0, 0.0)
+    NB, _, dN2B = shape(1.0, 0.0)
+    # tying points (A, C for g_1; D, B for g_2): their N and the derivative along the edge
+    tyN = np.array([NA, NC, ND, NB])
+    tydN = np.array([dN1A, dN1C, dN2D, dN2B])
+    # interpolation weights of the tying points at each Gauss point: g_1 from A, C in xi2,
+    # g_2 from D, B in xi1
+    tyw = np.array([[0.5 * (1.0 - x2), 0.5 * (1.0 + x2), 0.5 * (1.0 - x1), 0.5 * (1.0 + x1)]
+                    for x1, x2 in XI_GAUSS])
+    return dN, tyN, tydN, tyw
+
+
+_DN, _TYN, _TYDN, _TYW = _direct_constants()
+
+
+@njit(cache=True)
+def _strains_direct(Xe, s0e, s, B):
+    """What :func:`_strains` computes, from the kinematic vectors of each Gauss point.
+
+    The forms C_k of :mod:`tire_core.shape` are outer products of shape-function vectors
+    (membrane ``1/2 a_a.a_b``, bending ``a_a.d_,b``, tying-point shear ``a.d``), so
+    ``B_k = C_k X`` are those vectors times the base vectors a_1, a_2, d_,1, d_,2 (and
+    a, d at the tying points): no sparse loop over the 704 form entries.
+    """
+    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
+    # tying points: a_t = sum dN_t phi, d_t = sum N_t d
+    at = np.empty((4, 3))
+    dt = np.empty((4, 3))
+    for t in range(4):
+        for c in range(3):
+            acc_a = 0.0
+            acc_d = 0.0
+            for I in range(4):
+                acc_a += tydN[t, I] * Xe[I, c]
+                acc_d += tyN[t, I] * Xe[4 + I, c]
+            at[t, c] = acc_a
+            dt[t, c] = acc_d
+    sh = np.empty(4)
+    for t in range(4):
+        sh[t] = at[t, 0] * dt[t, 0] + at[t, 1] * dt[t, 1] + at[t, 2] * dt[t, 2]
+    a1 = np.empty(3)
+    a2 = np.empty(3)
+    d1 = np.empty(3)
+    d2 = np.empty(3)
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        for c in range(3):
+            x1 = 0.0
+            x2 = 0.0
+            y1 = 0.0
+            y2 = 0.0
+            for I in range(4):
+                x1 += dN[g, 0, I] * Xe[I, c]
+                x2 += dN[g, 1, I] * Xe[I, c]
+                y1 += dN[g, 0, I] * Xe[4 + I, c]
+                y2 += dN[g, 1, I] * Xe[4 + I, c]
+            a1[c], a2[c], d1[c], d2[c] = x1, x2, y1, y2
+        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+        for I in range(4):
+            u1 = dN[g, 0, I]
+            u2 = dN[g, 1, I]
+            for c in range(3):
+                B[o, I, c] = u1 * a1[c]
+                B[o, 4 + I, c] = 0.0
+                B[o + 1, I, c] = u2 * a2[c]
+                B[o + 1, 4 + I, c] = 0.0
+                B[o + 2, I, c] = u1 * a2[c] + u2 * a1[c]
+                B[o + 2, 4 + I, c] = 0.0
+                B[o + 3, I, c] = u1 * d1[c]
+                B[o + 3, 4 + I, c] = u1 * a1[c]
+                B[o + 4, I, c] = u2 * d2[c]
+                B[o + 4, 4 + I, c] = u2 * a2[c]
+                B[o + 5, I, c] = u1 * d2[c] + u2 * d1[c]
+                B[o + 5, 4 + I, c] = u2 * a1[c] + u1 * a2[c]
+                B[o + 6, I, c] = wA * tydN[0, I] * dt[0, c] + wC * tydN[1, I] * dt[1, c]
+                B[o + 6, 4 + I, c] = wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]
+                B[o + 7, I, c] = wD * tydN[2, I] * dt[2, c] + wB * tydN[3, I] * dt[3, c]
+                B[o + 7, 4 + I, c] = wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]
+        a11 = a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2]
+        a22 = a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]
+        a12 = a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2]
+        k11 = a1[0] * d1[0] + a1[1] * d1[1] + a1[2] * d1[2]
+        k22 = a2[0] * d2[0] + a2[1] * d2[1] + a2[2] * d2[2]
+        k12 = (a1[0] * d2[0] + a1[1] * d2[1] + a1[2] * d2[2]) + (a2[0] * d1[0] + a2[1] * d1[1] + a2[2] * d1[2])
+        s[o] = 0.5 * a11 - s0e[o]
+        s[o + 1] = 0.5 * a22 - s0e[o + 1]
+        s[o + 2] = a12 - s0e[o + 2]
+        s[o + 3] = k11 - s0e[o + 3]
+        s[o + 4] = k22 - s0e[o + 4]
+        s[o + 5] = k12 - s0e[o + 5]
+        s[o + 6] = wA * sh[0] + wC * sh[1] - s0e[o + 6]
+        s[o + 7] = wD * sh[2] + wB * sh[3] - s0e[o + 7]
+
+
 @njit(cache=True)
 def _stresses(s, Dwe, S):
     """Stress resultants S (NF,) from strains s (NF,) with Dwe (N_GP, 8, 8); returns energy."""
@@ -102,7 +204,7 @@ def element_strains(X, D, conn, s0):
     s = np.empty(NF)
     for e in range(ne):
         _gather(X, D, conn[e], Xe)
-        _strains(Xe, s0[e], FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, s, B)
+        _strains_direct(Xe, s0[e], s, B)
         out[e] = s
     return out
 
@@ -126,7 +228,7 @@ def element_force_tangent(Xe, s0e, Dwe):
     s = np.empty(NF)
     S = np.empty(NF)
     B = np.empty((NF, 8, 3))
-    _strains(Xe, s0e, FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, s, B)
+    _strains_direct(Xe, s0e, s, B)
     W = _stresses(s, Dwe, S)
     f = np.zeros(24)
     K = np.zeros((24, 24))
@@ -225,14 +327,14 @@ def assemble_shell(XL, DL, TL, XR, DR, TR, conn, s0, s_prev, a, visc, Dw, pos, f
     for e in range(ne):
         nodes = conn[e]
         _gather(XR, DR, nodes, Xe)
-        _strains(Xe, s0[e], FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, s, B)
+        _strains_direct(Xe, s0[e], s, B)
         Wtot += _stresses(s, Dw[e], S)
         if not same:
             for k in range(NF):
                 s[k] = (a + visc) * s[k] + (1.0 - a - visc) * s_prev[e, k]
             _stresses(s, Dw[e], S)
             _gather(XL, DL, nodes, Xe)
-            _strains(Xe, s0[e], FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, sL, BL)
+            _strains_direct(Xe, s0[e], sL, BL)
         else:
             BL = B
         ne2 = 0.0
