@@ -181,23 +181,62 @@ class Pressure:
         dV = self.volume(X1) - self.volume(X0)
         Dx = X1 - X0
         miss = p * dV - float(np.sum(f6[:, :3] * Dx))
-        # rigid motions at the midpoint: 3 translations, 3 rotations about the centroid
-        nodes = self._nodes
-        c = Xm[nodes].mean(axis=0)
-        r = Xm[nodes] - c
-        modes = np.zeros((6, nodes.size, 3))
-        for k in range(3):
-            modes[k, :, k] = 1.0
-            e = np.zeros(3)
-            e[k] = 1.0
-            modes[3 + k] = np.cross(e, r)
-        Q, _ = np.linalg.qr(modes.reshape(6, -1).T)
-        d = Dx[nodes].ravel()
-        pd = d - Q @ (Q.T @ d)
-        nrm2 = float(pd @ pd)
-        if nrm2 > 1e-24 * max(float(d @ d), 1e-300):
-            f6[nodes, :3] += (miss / nrm2) * pd.reshape(-1, 3)
+        # rigid motions at the midpoint: 3 translations, 3 rotations about the centroid.
+        # About the centroid the two sets are orthogonal, so the projection is the mean
+        # translation plus the rotation omega x r with J omega = sum r x d (J the
+        # point-inertia tensor of the nodes)
+        _add_nonrigid_correction(Xm, Dx, self._nodes, miss, f6)
         return f6
+
+
+@njit(cache=True)
+def _add_nonrigid_correction(Xm, Dx, nodes, miss, f6):
+    """Add ``miss/|p|^2 p`` to the forces of ``nodes``, p the part of the increment Dx
+    orthogonal to the rigid motions at Xm (see :meth:`Pressure.force_step`); nothing when
+    the increment is rigid to round-off."""
+    k = nodes.size
+    c = np.zeros(3)
+    dmean = np.zeros(3)
+    for i in range(k):
+        for a in range(3):
+            c[a] += Xm[nodes[i], a]
+            dmean[a] += Dx[nodes[i], a]
+    c /= k
+    dmean /= k
+    J = np.zeros((3, 3))
+    L = np.zeros(3)
+    dd = 0.0
+    for i in range(k):
+        n = nodes[i]
+        r0, r1, r2 = Xm[n, 0] - c[0], Xm[n, 1] - c[1], Xm[n, 2] - c[2]
+        d0, d1, d2 = Dx[n, 0], Dx[n, 1], Dx[n, 2]
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+        J[0, 0] += rr - r0 * r0
+        J[1, 1] += rr - r1 * r1
+        J[2, 2] += rr - r2 * r2
+        J[0, 1] -= r0 * r1
+        J[0, 2] -= r0 * r2
+        J[1, 2] -= r1 * r2
+        L[0] += r1 * d2 - r2 * d1
+        L[1] += r2 * d0 - r0 * d2
+        L[2] += r0 * d1 - r1 * d0
+        dd += d0 * d0 + d1 * d1 + d2 * d2
+    J[1, 0], J[2, 0], J[2, 1] = J[0, 1], J[0, 2], J[1, 2]
+    om = np.linalg.solve(J, L)
+    pd = np.empty((k, 3))
+    nrm2 = 0.0
+    for i in range(k):
+        n = nodes[i]
+        r0, r1, r2 = Xm[n, 0] - c[0], Xm[n, 1] - c[1], Xm[n, 2] - c[2]
+        pd[i, 0] = Dx[n, 0] - dmean[0] - (om[1] * r2 - om[2] * r1)
+        pd[i, 1] = Dx[n, 1] - dmean[1] - (om[2] * r0 - om[0] * r2)
+        pd[i, 2] = Dx[n, 2] - dmean[2] - (om[0] * r1 - om[1] * r0)
+        nrm2 += pd[i, 0] ** 2 + pd[i, 1] ** 2 + pd[i, 2] ** 2
+    if nrm2 > 1e-24 * max(dd, 1e-300):
+        s = miss / nrm2
+        for i in range(k):
+            for a in range(3):
+                f6[nodes[i], a] += s * pd[i, a]
 
 
 def enclosed_volume(X, conn):
