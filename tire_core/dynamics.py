@@ -129,11 +129,19 @@ class MidpointIntegrator:
         law within its regularisation width, where the endpoint velocity does not (about
         half the Newton iterations and a tenth of the factorizations in the cleat run).
         Only the starting guess changes: convergence is judged on the same residual.
+    broyden : bool
+        With a reused factorization, correct its steps by Broyden's (good) rank-one
+        updates from the steps already taken in this step (default True; False: plain
+        modified Newton).  Superlinear instead of linear convergence for the price of a
+        few dot products; the memory is dropped at every refresh, after a damped step and
+        after ``broyden_memory`` steps.
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
-                 reuse=True, contraction=0.2, load_factor=None, damping=0.0, predictor="chord"):
+                 reuse=True, contraction=0.2, load_factor=None, damping=0.0, predictor="chord",
+                 broyden=True, broyden_memory=10):
         self.model = model
+        self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)
         if predictor not in ("chord", "velocity"):
             raise ModelError(f"predictor {predictor!r} must be 'chord' or 'velocity'")
         self.predictor = predictor
@@ -227,6 +235,7 @@ class MidpointIntegrator:
         dofs = self.dofs
         last_du, step_size = np.inf, 0.0
         refresh = self._lu is None or not self.reuse
+        hist = []       # Broyden: the full steps taken since the last factorization
         r5, r6, _, Wst, scale, noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
@@ -258,6 +267,22 @@ class MidpointIntegrator:
                     return None, StepInfo(False, it, nfact, res, f"singular Jacobian at t = {t1:.6g} s ({exc})")
                 nfact += 1
             du = self._lu.solve(-rf)
+            if refresh or not self.broyden:
+                hist = []
+            elif hist:
+                # Broyden's good update of the reused factorization, in the recursive form
+                # for full steps (Kelley 1995, algorithm brsol): z = -J0^-1 r corrected by
+                # the previous steps
+                for j in range(len(hist) - 1):
+                    sj, nj = hist[j]
+                    du += hist[j + 1][0] * (float(sj @ du) / nj)
+                sl, nl = hist[-1]
+                den = 1.0 - float(sl @ du) / nl
+                if abs(den) < 0.1:      # nearly singular update: plain modified Newton again
+                    du = self._lu.solve(-rf)
+                    hist = []
+                else:
+                    du /= den
             if not np.all(np.isfinite(du)):
                 self._lu = None
                 return None, StepInfo(False, it, nfact, res, f"Newton correction not finite at t = {t1:.6g} s")
@@ -280,6 +305,10 @@ class MidpointIntegrator:
             last_du = alpha * max(np.abs(full[:, :3]).max(), self.size * np.abs(full[:, 3:]).max())
             # refresh the factorization when the iteration does not contract fast
             refresh = not self.reuse or alpha < 1.0 or rnt > self.contraction * rn
+            if alpha == 1.0 and len(hist) < self.broyden_memory:
+                hist.append((du, float(du @ du)))
+            else:
+                hist = []
             X1, D1, T1 = Xt, Dt, Tt
             r5, r6, Wst, scale, noise, rf, rn = r5t, r6t, Wt, scale_t, noise_t, rft, rnt
             step_size = max(np.abs(X1 - X0).max(), self.size * np.abs(D1 - D0).max(), 1e-15 * self.size)
