@@ -82,8 +82,9 @@ _DN, _TYN, _TYDN, _TYW = _direct_constants()
 
 
 @njit(cache=True)
-def _strains_direct(Xe, s0e, s, B):
-    """What :func:`_strains` computes, from the kinematic vectors of each Gauss point.
+def _strains_direct(Xe, s0e, s, B, want_B=True):
+    """What :func:`_strains` computes, from the kinematic vectors of each Gauss point
+    (the gradients B only if ``want_B``).
 
     The forms C_k of :mod:`tire_core.shape` are outer products of shape-function vectors
     (membrane ``1/2 a_a.a_b``, bending ``a_a.d_,b``, tying-point shear ``a.d``), so
@@ -124,7 +125,7 @@ def _strains_direct(Xe, s0e, s, B):
                 y2 += dN[g, 1, I] * Xe[4 + I, c]
             a1[c], a2[c], d1[c], d2[c] = x1, x2, y1, y2
         wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
-        for I in range(4):
+        for I in range(4 if want_B else 0):
             u1 = dN[g, 0, I]
             u2 = dN[g, 1, I]
             for c in range(3):
@@ -204,7 +205,7 @@ def element_strains(X, D, conn, s0):
     s = np.empty(NF)
     for e in range(ne):
         _gather(X, D, conn[e], Xe)
-        _strains_direct(Xe, s0[e], s, B)
+        _strains_direct(Xe, s0[e], s, B, False)
         out[e] = s
     return out
 
@@ -327,7 +328,8 @@ def assemble_shell(XL, DL, TL, XR, DR, TR, conn, s0, s_prev, a, visc, Dw, pos, f
     for e in range(ne):
         nodes = conn[e]
         _gather(XR, DR, nodes, Xe)
-        _strains_direct(Xe, s0[e], s, B)
+        # (the gradients at q_R enter the tangent only, and the force too when L = R)
+        _strains_direct(Xe, s0[e], s, B, want_tangent or same)
         Wtot += _stresses(s, Dw[e], S)
         if not same:
             for k in range(NF):
