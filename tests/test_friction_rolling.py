@@ -112,3 +112,19 @@ def test_fixed_axle_cleat_run_shows_the_fz_and_fx_spikes(tire):
     assert r.force[over, 2].max() > Fz0 + 500, "no Fz spike over the cleat"
     assert np.abs(r.force[over, 0] - Fx0).max() > 300, "no Fx spike over the cleat"
     assert np.all(np.isfinite(r.force))
+
+
+def test_chord_predictor_and_broyden_change_only_the_iteration(tire):
+    """The default start (chord of the last step) and the Broyden updates of the reused
+    factorization reach the solution of the plain endpoint-velocity / modified-Newton
+    iteration to within the Newton tolerance, in fewer iterations."""
+    import copy
+    s = RollingSetup(tire, 2.5e5, 0.02, speed=5.0)
+    plain = copy.deepcopy(s)
+    plain.integrator.predictor, plain.integrator.broyden = "velocity", False
+    r = run(s, 0.004, dt=2e-4)
+    r0 = run(plain, 0.004, dt=2e-4)
+    scale = np.abs(r0.force).max()
+    assert np.abs(r.force - r0.force).max() < 1e-6 * scale
+    assert np.abs(r.moment - r0.moment).max() < 1e-6 * np.abs(r0.moment).max() + 1e-6
+    assert r.iterations.sum() < r0.iterations.sum()
