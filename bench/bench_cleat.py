@@ -28,6 +28,9 @@ def main(argv=None):
     ap.add_argument("--window", type=float, default=0.02)
     ap.add_argument("--dt", type=float, default=1e-4)
     ap.add_argument("--run-in", type=float, default=0.005)
+    ap.add_argument("--predictor", choices=("chord", "velocity"), default="chord",
+                    help="Newton start of each step (MidpointIntegrator predictor)")
+    ap.add_argument("--no-broyden", action="store_true", help="plain modified Newton (no Broyden updates)")
     ap.add_argument("--save", default=None, help="write t, force, moment, iterations to this .npz file")
     a = ap.parse_args(argv)
     tire = build_tire(n_around=a.around, n_across=a.across)
@@ -35,10 +38,21 @@ def main(argv=None):
     # spin at the free-rolling speed (two short runs, untimed), the cleat at the patch's
     # leading edge after the run-in, so that the window covers the impact
     t = time.perf_counter()
-    slip = free_rolling_slip(tire, v)
+    slip = free_rolling_slip(tire, v)      # (always with the integrator's defaults)
     t_cal = time.perf_counter() - t
     s = cleat_setup(tire, v, cleat_x=0.06 + v * a.run_in, slip=slip)
+    s.integrator.predictor, s.integrator.broyden = a.predictor, not a.no_broyden
+    # count the steps that Newton could not do whole (advance() then halves them)
+    halved = [0]
+    orig_step = s.integrator.step
+
+    def counted_step(state, dt):
+        if dt < 0.99 * a.dt:
+            halved[0] += 1
+        return orig_step(state, dt)
+    s.integrator.step = counted_step
     run(s, a.run_in, dt=a.dt)
+    halved_run_in, halved[0] = halved[0], 0
     timers = {"factorize": 0.0, "solve+residual": 0.0}
     orig_fact, orig_res = dyn.factorize, dyn.MidpointIntegrator._residual
 
@@ -68,6 +82,7 @@ def main(argv=None):
     print(f"Newton iterations per step {r.iterations.mean():.2f}, factorizations per step {np.mean(nfact):.2f}")
     print(f"time split: residual and Jacobian assembly {asm / wall:.0%}, LU factorization {lu / wall:.0%}, "
           f"rest (LU solves, updates, bookkeeping) {(wall - asm - lu) / wall:.0%}")
+    print(f"sub-steps after halving: {halved_run_in} in the run-in, {halved[0]} in the window")
     print(f"free-rolling slip {slip:+.4f} relative to speed/(R0 - deflection/3), found in {t_cal:.0f} s (untimed)")
     print(f"peak Fz {r.force[:, 2].max():.0f} N, Fx range {r.force[:, 0].min():.0f}..{r.force[:, 0].max():.0f} N")
     if a.save:
