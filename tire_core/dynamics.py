@@ -21,6 +21,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .assembly import DofMap, internal
 from .constraints import Constraints
@@ -118,11 +119,33 @@ class MidpointIntegrator:
     reuse : bool
         Reuse the factorized Jacobian while the residual falls by at least ``contraction``
         per iteration (a modified Newton), refresh it otherwise.
+    predictor : {"chord", "velocity"}
+        Start of Newton's iteration.  "velocity": ``q_n + dt v_n``.  "chord" (default):
+        ``q_n + dt (q_n - q_{n-1})/dt_{n-1}`` when the step continues the previous one (the
+        mean velocity of the last step), else as "velocity".  The midpoint rule does not
+        damp its highest frequencies, and the end velocities of nodes held by contact and
+        friction alternate in sign from step to step while the positions move smoothly;
+        the chord follows the positions and starts the slip velocities of the friction
+        law within its regularisation width, where the endpoint velocity does not (about
+        half the Newton iterations and a tenth of the factorizations in the cleat run).
+        Only the starting guess changes: convergence is judged on the same residual.
+    broyden : bool
+        With a reused factorization, correct its steps by Broyden's (good) rank-one
+        updates from the steps already taken in this step (default True; False: plain
+        modified Newton).  Superlinear instead of linear convergence for the price of a
+        few dot products; the memory is dropped at every refresh, after a damped step and
+        after ``broyden_memory`` steps.
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
-                 reuse=True, contraction=0.2, load_factor=None, damping=0.0):
+                 reuse=True, contraction=0.2, load_factor=None, damping=0.0, predictor="chord",
+                 broyden=True, broyden_memory=10):
         self.model = model
+        self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)
+        if predictor not in ("chord", "velocity"):
+            raise ModelError(f"predictor {predictor!r} must be 'chord' or 'velocity'")
+        self.predictor = predictor
+        self._last = None     # (state returned by the last step, its start velocities)
         if not np.isfinite(damping) or damping < 0:
             raise ModelError(f"damping time {damping!r} must be finite and >= 0 [s]")
         self.damping = float(damping)
@@ -172,12 +195,30 @@ class MidpointIntegrator:
         """
         if not np.isfinite(dt) or dt <= 0:
             raise ModelError(f"time step {dt!r} must be finite and > 0 [s]")
+        chord = self.predictor == "chord" and self._last is not None and self._last[0] is state
+        new, info = self._step(state, dt, chord)
+        if new is None and chord:
+            # the chord start failed (an impact within the step): start again from the
+            # endpoint velocity before the caller halves the step
+            new, info2 = self._step(state, dt, False)
+            info2.iterations += info.iterations
+            info2.factorizations += info.factorizations
+            info2.residuals = info.residuals + info2.residuals
+            info = info2
+        return new, info
+
+    def _step(self, state, dt, chord):
         m = self.model
         t1 = state.t + dt
         X0, D0, V0, W0 = state.X, state.D, state.V, state.W
-        # predictor: constant velocity; directors turned along their rate
-        X1 = X0 + dt * V0
-        beta = dt * np.einsum("ncj,nc->nj", state.T, W0)
+        # predictor: constant velocity -- the mean velocity of the previous step when this
+        # step continues it (see ``predictor``); directors turned along their rate
+        Vp, Wp = V0, W0
+        if chord:
+            Vp = 0.5 * (V0 + self._last[1])
+            Wp = 0.5 * (W0 + self._last[2])
+        X1 = X0 + dt * Vp
+        beta = dt * np.einsum("ncj,nc->nj", state.T, Wp)
         D1, T1 = update_directors(D0, state.T, beta)
         X1[self.held_trans] = X0[self.held_trans]
         D1[self.held_dir], T1[self.held_dir] = D0[self.held_dir], state.T[self.held_dir]
@@ -194,6 +235,7 @@ class MidpointIntegrator:
         dofs = self.dofs
         last_du, step_size = np.inf, 0.0
         refresh = self._lu is None or not self.reuse
+        hist = []       # Broyden: the full steps taken since the last factorization
         r5, r6, _, Wst, scale, noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
@@ -211,6 +253,7 @@ class MidpointIntegrator:
                 V1[self.held_trans] = 0.0
                 W1[self.held_dir] = 0.0
                 new = DynamicState(t1, X1, D1, V1, W1, T1)
+                self._last = (new, V0, W0)
                 return new, StepInfo(True, it, nfact, res, "converged", Wst, r6)
             if it == self.max_iter:
                 break
@@ -224,6 +267,22 @@ class MidpointIntegrator:
                     return None, StepInfo(False, it, nfact, res, f"singular Jacobian at t = {t1:.6g} s ({exc})")
                 nfact += 1
             du = self._lu.solve(-rf)
+            if refresh or not self.broyden:
+                hist = []
+            elif hist:
+                # Broyden's good update of the reused factorization, in the recursive form
+                # for full steps (Kelley 1995, algorithm brsol): z = -J0^-1 r corrected by
+                # the previous steps
+                for j in range(len(hist) - 1):
+                    sj, nj = hist[j]
+                    du += hist[j + 1][0] * (float(sj @ du) / nj)
+                sl, nl = hist[-1]
+                den = 1.0 - float(sl @ du) / nl
+                if abs(den) < 0.1:      # nearly singular update: plain modified Newton again
+                    du = self._lu.solve(-rf)
+                    hist = []
+                else:
+                    du /= den
             if not np.all(np.isfinite(du)):
                 self._lu = None
                 return None, StepInfo(False, it, nfact, res, f"Newton correction not finite at t = {t1:.6g} s")
@@ -246,6 +305,10 @@ class MidpointIntegrator:
             last_du = alpha * max(np.abs(full[:, :3]).max(), self.size * np.abs(full[:, 3:]).max())
             # refresh the factorization when the iteration does not contract fast
             refresh = not self.reuse or alpha < 1.0 or rnt > self.contraction * rn
+            if alpha == 1.0 and len(hist) < self.broyden_memory:
+                hist.append((du, float(du @ du)))
+            else:
+                hist = []
             X1, D1, T1 = Xt, Dt, Tt
             r5, r6, Wst, scale, noise, rf, rn = r5t, r6t, Wt, scale_t, noise_t, rft, rnt
             step_size = max(np.abs(X1 - X0).max(), self.size * np.abs(D1 - D0).max(), 1e-15 * self.size)
@@ -258,13 +321,8 @@ class MidpointIntegrator:
         m, dofs = self.model, self.dofs
         Xm = 0.5 * (X0 + X1)
         Dm = 0.5 * (D0 + D1)
-        dm_len = np.linalg.norm(Dm, axis=1)
-        mhat = Dm / dm_len[:, None]
         # left basis: T1 projected orthogonal to the midpoint director, orthonormalised
-        t1 = T1[:, :, 0] - np.einsum("nc,nc->n", T1[:, :, 0], mhat)[:, None] * mhat
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        t2 = np.cross(mhat, t1)
-        Tm = np.stack([t1, t2], axis=2)
+        Tm, mhat, dm_len = _midpoint_basis(Dm, T1)
         f6 = np.zeros((m.n_nodes, 6))
         data = np.zeros(dofs.nnz) if want_tangent else np.zeros(0)
         pos = dofs.pos if want_tangent else np.zeros((0, 20, 20), np.int64)
@@ -279,26 +337,67 @@ class MidpointIntegrator:
         if self.loads is not None:
             ext = self.loads.force_step(X0, D0, X1, D1, lam, dt)
             r6 -= ext
-        r5 = np.empty((m.n_nodes, 5))
-        r5[:, :3] = r6[:, :3]
-        r5[:, 3:] = np.einsum("ncj,nc->nj", Tm, r6[:, 3:])
+        r5 = _reduce(r6, Tm)
         if want_tangent:
             self.mass.add_tangent(2.0 / dt ** 2, Tm, T1, pos, data)
             if self.loads is not None:
                 self.loads.add_tangent_step(X0, D0, X1, D1, Tm, T1, lam, dt, dofs, data)
             # derivative of the projector onto the plane orthogonal to d_{n+1/2}
-            c = -np.einsum("nc,nc->n", mhat, r6[:, 3:]) / (2.0 * dm_len)
-            for i in range(2):
-                for j in range(2):
-                    val = c * np.einsum("nc,nc->n", Tm[:, :, i], T1[:, :, j])
-                    p = dofs.dir_block_pos[:, i, j]
-                    ok = p >= 0
-                    np.add.at(data, p[ok], val[ok])
+            _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
         scale = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
         # round-off of the inertia term: the positions enter as differences over dt^2
         inertia_noise = 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
                                               + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
         return r5, r6, data, Wst, scale, float(np.hypot(np.sqrt(noise[0]), inertia_noise))
+
+
+@njit(cache=True)
+def _midpoint_basis(Dm, T1):
+    """Unit midpoint directors mhat = Dm/|Dm|, |Dm|, and the basis Tm (nn, 3, 2): t1 of T1
+    projected orthogonal to mhat and normalised, t2 = mhat x t1."""
+    nn = Dm.shape[0]
+    Tm = np.empty((nn, 3, 2))
+    mhat = np.empty((nn, 3))
+    dm_len = np.empty(nn)
+    for n in range(nn):
+        L = np.sqrt(Dm[n, 0] ** 2 + Dm[n, 1] ** 2 + Dm[n, 2] ** 2)
+        m0, m1, m2 = Dm[n, 0] / L, Dm[n, 1] / L, Dm[n, 2] / L
+        p = T1[n, 0, 0] * m0 + T1[n, 1, 0] * m1 + T1[n, 2, 0] * m2
+        u0, u1, u2 = T1[n, 0, 0] - p * m0, T1[n, 1, 0] - p * m1, T1[n, 2, 0] - p * m2
+        r = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        u0, u1, u2 = u0 / r, u1 / r, u2 / r
+        Tm[n, 0, 0], Tm[n, 1, 0], Tm[n, 2, 0] = u0, u1, u2
+        Tm[n, 0, 1] = m1 * u2 - m2 * u1
+        Tm[n, 1, 1] = m2 * u0 - m0 * u2
+        Tm[n, 2, 1] = m0 * u1 - m1 * u0
+        mhat[n, 0], mhat[n, 1], mhat[n, 2] = m0, m1, m2
+        dm_len[n] = L
+    return Tm, mhat, dm_len
+
+
+@njit(cache=True)
+def _reduce(r6, T):
+    """Reduced residual (nn, 5): translations, and the director part projected on T."""
+    nn = r6.shape[0]
+    r5 = np.empty((nn, 5))
+    for n in range(nn):
+        r5[n, 0], r5[n, 1], r5[n, 2] = r6[n, 0], r6[n, 1], r6[n, 2]
+        for j in range(2):
+            r5[n, 3 + j] = T[n, 0, j] * r6[n, 3] + T[n, 1, j] * r6[n, 4] + T[n, 2, j] * r6[n, 5]
+    return r5
+
+
+@njit(cache=True)
+def _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dir_block_pos, data):
+    """Nodal 2x2 blocks ``c_n Tm_i . T1_j`` with ``c_n = -mhat . f_d / (2 |Dm|)``: the
+    derivative of the projection on the plane orthogonal to d_{n+1/2}."""
+    for n in range(mhat.shape[0]):
+        c = -(mhat[n, 0] * r6[n, 3] + mhat[n, 1] * r6[n, 4] + mhat[n, 2] * r6[n, 5]) / (2.0 * dm_len[n])
+        for i in range(2):
+            for j in range(2):
+                p = dir_block_pos[n, i, j]
+                if p >= 0:
+                    data[p] += c * (Tm[n, 0, i] * T1[n, 0, j] + Tm[n, 1, i] * T1[n, 1, j] + Tm[n, 2, i] * T1[n, 2, j])
 
 
 def simulate(integrator, state, dt, t_end, max_halvings=6, callback=None):
