@@ -121,7 +121,8 @@ class ShellTire(Fmi2Slave):
             O(Real, f"rim.moment.{c}", f"moment of the tire on the rim about the rim centre, {c}, global frame [N.m]")
         for c in "xyz":
             O(Real, f"contact.force.{c}", f"total force of the road on the tire, {c}, global frame [N]")
-        O(Real, "tire.deflection", "unloaded outer radius minus rim centre height above the road [m]")
+        O(Real, "tire.deflection", "unloaded outer radius minus the rim centre's height above the lowest point "
+                                   "of the tread [m]")
         O(Integer, "contact.points", "contact points in contact at the end of the step [-]")
         O(Integer, "solver.iterations", "Newton iterations in the last communication step [-]")
         O(Real, "energy.kinetic", "kinetic energy of the tire [J]")

@@ -12,7 +12,7 @@ from cosim import scenarios as sc  # noqa: E402
 from cosim.master import CosimError, Master  # noqa: E402
 from cosim.roads import ISO8608_GD, iso8608_profile, iso8608_psd  # noqa: E402
 from cosim.tires import DirectTire, FmuTire  # noqa: E402
-from cosim.vehicle import OM, QuarterCar, TH, VS, VU, ZS, ZU  # noqa: E402
+from cosim.vehicle import OM, QuarterCar, TH, VS, VU, VX, ZS, ZU  # noqa: E402
 from fmu.build import build  # noqa: E402
 
 MESH = (24, 6)
@@ -58,6 +58,16 @@ def test_quarter_car_static_equilibrium_under_its_weight():
     y, _ = car.advance(0.0, y0, 0.1, lambda s: (np.array([0.0, 0.0, car.weight]), np.zeros(3)))
     assert np.abs(y[[ZS, ZU]] - y0[[ZS, ZU]]).max() < 1e-12
     assert abs(y[VS]) < 1e-12 and abs(y[VU]) < 1e-12
+
+
+def test_driven_speed_follows_the_tire_force_and_a_brake_torque_slows_the_spin():
+    """speed=None: (m_s + m_u) dv/dt = F_x; a brake torque decelerates the spin."""
+    car = QuarterCar(speed=None, torque=lambda t: -100.0)
+    y0 = car.initial_state(0.31, speed=10.0, omega=30.0)
+    F = np.array([-545.0, 0.0, car.weight])
+    y, _ = car.advance(0.0, y0, 0.1, lambda s: (F, np.zeros(3)))
+    assert y[VX] == pytest.approx(10.0 - 545.0 / 545.0 * 0.1, rel=1e-12)
+    assert y[OM] == pytest.approx(30.0 - 100.0 / car.spin_inertia * 0.1, rel=1e-12)
 
 
 def test_bad_vehicle_and_master_settings_are_refused():
@@ -147,6 +157,26 @@ def test_fmu_cleat_run_agrees_with_the_monolithic_reference(cleat_1ms):
     swing_a = a["Fx range [N]"][1] - a["Fx range [N]"][0]
     swing_b = b["Fx range [N]"][1] - b["Fx range [N]"][0]
     assert swing_a == pytest.approx(swing_b, rel=0.03)
+
+
+def test_iterated_coupling_rolls_the_fmu_back_and_converges(fmu_file):
+    """Jacobi coupling iterated with get/set FMU state: every step converges to the
+    interface tolerance within the allowed iterations, at least one step needs more than
+    one pass (the tire was rolled back), and the result is close to Gauss-Seidel's."""
+    params = sc._tire_parameters(MESH, {"road.type": "flat"}, None)
+    runs = {}
+    for coupling, iterate in (("jacobi", True), ("gauss-seidel", False)):
+        m = Master(QuarterCar(), FmuTire(fmu_file, params), step=1e-3, coupling=coupling, iterate=iterate,
+                   tol=1e-4, max_iterations=8)
+        m.initialize()
+        m.run(0.006)
+        runs[coupling] = m
+        m.tire.close()
+    it = runs["jacobi"]
+    assert it.unconverged == 0
+    assert it.coupling_iterations > it.steps
+    a, b = it.record.array("Fz [N]"), runs["gauss-seidel"].record.array("Fz [N]")
+    assert np.abs(a - b).max() < 0.02 * it.vehicle.weight
 
 
 def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):

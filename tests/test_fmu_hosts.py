@@ -270,11 +270,12 @@ def reference(hosts, md, unzipdir, vr, case):
 
 def _check_reference_is_the_case(rows, case):
     # the case is the one meant: the rim stays 15 mm below first contact (tire.deflection,
-    # the FMU's unloaded radius minus the rim height; the lowest node of the inflated mesh
-    # is on its largest radius), the tire carries a few kN (4.5 kN at 20 mm on 32 x 8 in
-    # tests/test_fmu.py; 3.45 kN here), and the longitudinal force is not a trivial zero
+    # the FMU's unloaded radius minus the rim height above the lowest tread point, is the
+    # 15 mm less the contact penetration, below 1 mm), the tire carries a few kN (4.5 kN at
+    # 20 mm on 32 x 8 in tests/test_fmu.py; 3.45 kN here), and the longitudinal force is
+    # not a trivial zero
     defl = [r[OUTPUTS.index("tire.deflection")] for r in rows]
-    assert defl == pytest.approx([PRESS] * N_STEPS, abs=1e-9)
+    assert all(PRESS - 1e-3 < d < PRESS for d in defl), defl
     fz = [r[OUTPUTS.index("rim.force.z")] for r in rows]
     assert all(2.5e3 < f < 5e3 for f in fz), fz
     assert all(abs(r[OUTPUTS.index("rim.force.x")]) > 1.0 for r in rows), rows

@@ -38,7 +38,9 @@ def test_static_start_matches_the_standalone_press_down(tire, first_contact):
     Fz = fe.outputs["force"][2]
     assert Fz == pytest.approx(ref.force[-1, 2], rel=1e-4)
     assert fe.outputs["contact_force"][2] == pytest.approx(Fz, rel=1e-6)
-    assert fe.outputs["deflection"] == pytest.approx(fe.unloaded_radius - first_contact + DEFLECTION)
+    # the geometric deflection: rim travel less the contact penetration (below 1 mm)
+    d = fe.outputs["deflection"] - (fe.unloaded_radius - first_contact + DEFLECTION)
+    assert -1e-3 < d < 0.0
     for _ in range(3):
         out = fe.advance(1e-3, [0.0, 0.0, first_contact - DEFLECTION], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
     assert out["force"][2] == pytest.approx(Fz, rel=1e-6)

@@ -135,6 +135,7 @@ class TireForceElement:
         self.integrator = MidpointIntegrator(m, loads=self.loads, motion=self.rim, damping=damping, rtol=rtol,
                                              max_iter=int(max_iter))
         self.rim_radius = float(np.hypot(m.X0[tire.bead, 0], m.X0[tire.bead, 2]).max())
+        self._half_thickness = 0.5 * m.thickness_at_nodes()
         self.settings = dict(pressure=self.pressure_value, road=repr(self.road), friction=float(friction),
                              damping=float(damping), penalty=float(penalty), contact_points=int(contact_points),
                              dt=self.dt, gravity=self.gravity, v_reg=float(v_reg), rtol=float(rtol),
@@ -321,10 +322,18 @@ class TireForceElement:
             contact_points = self.contact.active_points
         return {"force": np.asarray(F, float), "moment": np.asarray(M, float),
                 "contact_force": np.asarray(contact_force, float),
-                "deflection": float(self.unloaded_radius - (c[2] - self.road.height(c[0], c[1]))),
+                "deflection": self._deflection(st, c),
                 "contact_points": int(contact_points), "iterations": int(iterations), "kinetic": float(T),
                 "strain": float(W),
                 "pressure_potential": float(self.pressure.potential(st.X, 1.0)), "time": float(st.t)}
+
+    def _deflection(self, st, c):
+        """Tire deflection [m]: unloaded radius minus the height of the rim centre above
+        the lowest point of the outer surface (so a cleat under the centre, which the
+        tread wraps, does not count; 0 in the air up to the spin's growth).  It is the
+        rim travel less the contact penetration (about 0.4 mm at the rated load)."""
+        chi_z = st.X[:, 2] + self._half_thickness * st.D[:, 2]
+        return float(self.unloaded_radius - (c[2] - chi_z.min()))
 
     # -- state ------------------------------------------------------------------------------
     def get_state(self):
