@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -45,3 +47,41 @@ def fd_static_tangent(solver, X, D, T, lam, h=1e-6):
         du[j] = h
         Kfd[:, j] = (r_of(du) - r_of(-du)) / (2 * h)
     return K, Kfd
+
+
+# -- the ShellTire FMU, built once per test session ------------------------------------------
+@pytest.fixture(scope="session")
+def fmu_file(tmp_path_factory):
+    """dist-like ShellTire.fmu built from this tree (tests/test_fmi_native.py overrides
+    these fixtures with its own small test FMU)."""
+    pytest.importorskip("pythonfmu")
+    from fmu.build import build
+    return build(tmp_path_factory.mktemp("fmu") / "ShellTire.fmu", quiet=True)
+
+
+@pytest.fixture(scope="session")
+def md(fmu_file):
+    from fmpy import read_model_description
+    return read_model_description(str(fmu_file))
+
+
+@pytest.fixture(scope="session")
+def vr(md):
+    return {v.name: v.valueReference for v in md.modelVariables}
+
+
+@pytest.fixture(scope="session")
+def unzipdir(fmu_file, tmp_path_factory):
+    from fmpy import extract
+    return Path(extract(str(fmu_file), str(tmp_path_factory.mktemp("unzipped"))))
+
+
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory):
+    """tests/c_host/host.c compiled with gcc."""
+    import subprocess
+    root = Path(__file__).resolve().parents[1]
+    exe = tmp_path_factory.mktemp("host") / "host"
+    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", f"-I{root / 'fmu' / 'native'}", "-o", str(exe),
+                    str(root / "tests" / "c_host" / "host.c"), "-ldl"], check=True, capture_output=True)
+    return exe

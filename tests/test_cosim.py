@@ -13,15 +13,9 @@ from cosim.master import CosimError, Master  # noqa: E402
 from cosim.roads import ISO8608_GD, iso8608_profile, iso8608_psd  # noqa: E402
 from cosim.tires import DirectTire, FmuTire  # noqa: E402
 from cosim.vehicle import OM, QuarterCar, TH, VS, VU, VX, ZS, ZU  # noqa: E402
-from fmu.build import build  # noqa: E402
 
 MESH = (24, 6)
 CLEAT = dict(approach=0.12, beyond=0.12, mesh=MESH, progress=False)
-
-
-@pytest.fixture(scope="module")
-def fmu_file(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fmu") / "ShellTire.fmu", quiet=True)
 
 
 @pytest.fixture(scope="module")

@@ -515,14 +515,6 @@ def _fmpy_reference(md, unzipdir, vr, n, h, params, outputs):
         s.freeInstance()
 
 
-@pytest.fixture(scope="module")
-def c_host(tmp_path_factory):
-    exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", f"-I{ROOT / 'fmu' / 'native'}", "-o", str(exe), str(HOST_C),
-                    "-ldl"], check=True, capture_output=True)
-    return exe
-
-
 @pytest.mark.parametrize("preload", [True, False], ids=["LD_PRELOAD", "recorded-libpython"])
 def test_c_host_matches_fmpy(md, unzipdir, vr, c_host, preload):
     lib = _libpython()

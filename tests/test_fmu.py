@@ -7,13 +7,12 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
-from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
+from fmpy import simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,  # noqa: E402
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from fmu.build import build  # noqa: E402
 from tire_core.experiments import inflate, lowest_point, press  # noqa: E402
 from tire_core.force_element import TireForceElement  # noqa: E402
 from tire_core.tire import build_tire  # noqa: E402
@@ -37,26 +36,6 @@ CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
 
 
 @pytest.fixture(scope="module")
-def fmu_file(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fmu") / "ShellTire.fmu", quiet=True)
-
-
-@pytest.fixture(scope="module")
-def unzipped(fmu_file, tmp_path_factory):
-    return extract(str(fmu_file), str(tmp_path_factory.mktemp("unzipped")))
-
-
-@pytest.fixture(scope="module")
-def md(fmu_file):
-    return read_model_description(str(fmu_file))
-
-
-@pytest.fixture(scope="module")
-def vr(md):
-    return {v.name: v.valueReference for v in md.modelVariables}
-
-
-@pytest.fixture(scope="module")
 def tire():
     return build_tire(n_around=MESH["mesh.n_around"], n_across=MESH["mesh.n_across"])
 
@@ -70,9 +49,9 @@ def first_contact(tire):
 class Tire:
     """A ShellTire instance on fmpy's FMU2Slave, with names instead of value references."""
 
-    def __init__(self, md, unzipped, vr, name="tire", **params):
+    def __init__(self, md, unzipdir, vr, name="tire", **params):
         self.vr = vr
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
                            instanceName=name)
         self.s.instantiate(callbacks=CALLBACKS, loggingOn=False)
         self.s.setupExperiment(startTime=0.0)
@@ -140,11 +119,11 @@ def test_the_fmu_validates_and_names_its_variables_with_units(fmu_file, md):
     assert {u.variable.name for u in md.initialUnknowns} == {u.variable.name for u in md.outputs}
 
 
-def test_static_force_matches_the_standalone_solver(md, unzipped, vr, tire, first_contact):
+def test_static_force_matches_the_standalone_solver(md, unzipdir, vr, tire, first_contact):
     """At a rim height 20 mm below first contact, Fz of the FMU is within 0.5 % of the
     standalone press-down (tire_core.experiments.press) to the same deflection."""
     ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=3)
-    t = Tire(md, unzipped, vr, gravity=0.0).init(rim__pos__z=first_contact - DEFLECTION)
+    t = Tire(md, unzipdir, vr, gravity=0.0).init(rim__pos__z=first_contact - DEFLECTION)
     Fz0 = t.get("rim.force.z")[0]
     for _ in range(3):
         t.step(1e-3)
@@ -184,9 +163,9 @@ def test_simulate_fmu_with_input_signals_equals_the_direct_solver(fmu_file, tire
     assert np.all(res["solver.iterations"][1:] > 0)
 
 
-def test_get_and_set_state_then_step_gives_identical_outputs(md, unzipped, vr, first_contact):
+def test_get_and_set_state_then_step_gives_identical_outputs(md, unzipdir, vr, first_contact):
     names = ("rim.force.x", "rim.force.z", "rim.moment.y", "energy.total")
-    t = Tire(md, unzipped, vr).init(**rolling_inputs(first_contact - DEFLECTION, first_contact))
+    t = Tire(md, unzipdir, vr).init(**rolling_inputs(first_contact - DEFLECTION, first_contact))
     t.step(1e-3)
     st = t.s.getFMUstate()
     t0 = t.t
@@ -201,10 +180,10 @@ def test_get_and_set_state_then_step_gives_identical_outputs(md, unzipped, vr, f
     assert np.array_equal(a, b)
 
 
-def test_serialized_state_continues_like_an_uninterrupted_run(md, unzipped, vr, first_contact):
+def test_serialized_state_continues_like_an_uninterrupted_run(md, unzipdir, vr, first_contact):
     names = ("rim.force.x", "rim.force.z", "rim.moment.y", "tire.deflection")
     inputs = rolling_inputs(first_contact - DEFLECTION, first_contact)
-    a = Tire(md, unzipped, vr, name="a").init(**inputs)
+    a = Tire(md, unzipdir, vr, name="a").init(**inputs)
     a.step(1e-3)
     st = a.s.getFMUstate()
     blob = a.s.serializeFMUstate(st)
@@ -214,7 +193,7 @@ def test_serialized_state_continues_like_an_uninterrupted_run(md, unzipped, vr, 
         a.step(1e-3)
         ref.append(a.get(*names))
     a.close()
-    b = Tire(md, unzipped, vr, name="b").init(**inputs)
+    b = Tire(md, unzipdir, vr, name="b").init(**inputs)
     st = b.s.deSerializeFMUstate(bytes(blob))
     b.s.setFMUstate(st)
     b.s.freeFMUstate(st)
@@ -232,11 +211,11 @@ def test_serialized_state_continues_like_an_uninterrupted_run(md, unzipped, vr, 
     assert np.array_equal(np.array(ref), np.array(got))
 
 
-def test_a_state_from_another_model_is_refused(md, unzipped, vr, first_contact):
-    a = Tire(md, unzipped, vr, name="a").init(rim__pos__z=first_contact - 0.01)
+def test_a_state_from_another_model_is_refused(md, unzipdir, vr, first_contact):
+    a = Tire(md, unzipdir, vr, name="a").init(rim__pos__z=first_contact - 0.01)
     blob = a.s.serializeFMUstate(a.s.getFMUstate())
     a.close()
-    b = Tire(md, unzipped, vr, name="b", **{"mesh.n_around": 24}).init(rim__pos__z=first_contact - 0.01)
+    b = Tire(md, unzipdir, vr, name="b", **{"mesh.n_around": 24}).init(rim__pos__z=first_contact - 0.01)
     st = b.s.deSerializeFMUstate(bytes(blob))
     LOG.clear()
     with pytest.raises(FMICallException) as e:
@@ -246,12 +225,12 @@ def test_a_state_from_another_model_is_refused(md, unzipped, vr, first_contact):
     b.close()
 
 
-def test_a_step_that_does_not_converge_is_discarded_and_rolled_back(md, unzipped, vr, first_contact):
+def test_a_step_that_does_not_converge_is_discarded_and_rolled_back(md, unzipdir, vr, first_contact):
     """One Newton iteration and no halving cannot follow a rim moving 2 m/s into the
     road: fmi2Discard, the reason logged, and the outputs those of the start of the step;
     the master may then retry (here with the rim at rest), which succeeds."""
     z = first_contact - 0.01
-    t = Tire(md, unzipped, vr, **{"solver.max_iterations": 1, "solver.max_halvings": 0}).init(rim__pos__z=z)
+    t = Tire(md, unzipdir, vr, **{"solver.max_iterations": 1, "solver.max_halvings": 0}).init(rim__pos__z=z)
     before = t.get("rim.force.z", "energy.total")
     t.set(rim__lin_vel__z=-2.0)
     LOG.clear()
@@ -272,8 +251,8 @@ def test_a_step_that_does_not_converge_is_discarded_and_rolled_back(md, unzipped
     ({"rim__rot__e0": 1.001}, "unit quaternion"),
     ({"rim__pos__z": 0.05}, "below the rim radius"),
 ])
-def test_invalid_inputs_give_fmi2error_naming_the_value(md, unzipped, vr, first_contact, inputs, message):
-    t = Tire(md, unzipped, vr).init(rim__pos__z=first_contact - 0.01)
+def test_invalid_inputs_give_fmi2error_naming_the_value(md, unzipdir, vr, first_contact, inputs, message):
+    t = Tire(md, unzipdir, vr).init(rim__pos__z=first_contact - 0.01)
     LOG.clear()
     with pytest.raises(FMICallException) as e:
         t.set(**inputs)
@@ -283,8 +262,8 @@ def test_invalid_inputs_give_fmi2error_naming_the_value(md, unzipped, vr, first_
     t.s.freeInstance()
 
 
-def test_bad_parameters_fail_initialization_with_an_error(md, unzipped, vr, first_contact):
-    t = Tire(md, unzipped, vr, **{"road.type": "gravel"})
+def test_bad_parameters_fail_initialization_with_an_error(md, unzipdir, vr, first_contact):
+    t = Tire(md, unzipdir, vr, **{"road.type": "gravel"})
     LOG.clear()
     with pytest.raises(FMICallException) as e:
         t.init(rim__pos__z=first_contact - 0.01)
@@ -293,7 +272,7 @@ def test_bad_parameters_fail_initialization_with_an_error(md, unzipped, vr, firs
     t.s.freeInstance()
 
 
-def test_instances_in_one_process_are_independent(md, unzipped, vr, first_contact):
+def test_instances_in_one_process_are_independent(md, unzipdir, vr, first_contact):
     """Two instances at different pressures stepped in turn give what each gives alone."""
     z = first_contact - DEFLECTION
 
@@ -305,21 +284,21 @@ def test_instances_in_one_process_are_independent(md, unzipped, vr, first_contac
                 out[id(t)].append(t.get("rim.force.z")[0])
         return [out[id(t)] for t in ts]
 
-    a = Tire(md, unzipped, vr, name="a").init(rim__pos__z=z, rim__lin_vel__x=1.0)
-    b = Tire(md, unzipped, vr, name="b", inflation_pressure=2.0e5).init(rim__pos__z=z, rim__lin_vel__x=1.0)
+    a = Tire(md, unzipdir, vr, name="a").init(rim__pos__z=z, rim__lin_vel__x=1.0)
+    b = Tire(md, unzipdir, vr, name="b", inflation_pressure=2.0e5).init(rim__pos__z=z, rim__lin_vel__x=1.0)
     fa, fb = run([a, b])
     a.close(), b.close()
-    alone = Tire(md, unzipped, vr, name="alone").init(rim__pos__z=z, rim__lin_vel__x=1.0)
+    alone = Tire(md, unzipdir, vr, name="alone").init(rim__pos__z=z, rim__lin_vel__x=1.0)
     (fa_alone,) = run([alone])
     alone.close()
     assert fa == fa_alone
     assert fb[-1] < fa[-1] - 100.0      # softer at 2.0 bar: less force at the same deflection
 
 
-def test_initialization_at_a_vertical_load(md, unzipped, vr, first_contact):
+def test_initialization_at_a_vertical_load(md, unzipdir, vr, first_contact):
     """init.vertical_load: the FMU finds the rim height of that static load, reports it
     in init.rim_height, and stays in equilibrium there."""
-    t = Tire(md, unzipped, vr, **{"init.vertical_load": 4000.0}).init(rim__pos__z=0.5)
+    t = Tire(md, unzipdir, vr, **{"init.vertical_load": 4000.0}).init(rim__pos__z=0.5)
     z = t.get("init.rim_height")[0]
     assert t.get("rim.force.z")[0] == pytest.approx(4000.0, rel=2e-4)
     assert first_contact - 0.03 < z < first_contact - 0.005

@@ -39,10 +39,8 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
-from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
-from fmu.build import build  # noqa: E402
 from tire_core.experiments import inflate, lowest_point  # noqa: E402
 from tire_core.tire import build_tire  # noqa: E402
 
@@ -65,25 +63,6 @@ TIMEOUT = 300          # per subprocess [s]; a cold numba compile takes ~20 s he
 
 # --------------------------------------------------------------------------
 # the case
-
-@pytest.fixture(scope="module")
-def fmu_file(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fmu") / "ShellTire.fmu", quiet=True)
-
-
-@pytest.fixture(scope="module")
-def md(fmu_file):
-    return read_model_description(str(fmu_file))
-
-
-@pytest.fixture(scope="module")
-def vr(md):
-    return {v.name: v.valueReference for v in md.modelVariables}
-
-
-@pytest.fixture(scope="module")
-def unzipdir(fmu_file, tmp_path_factory):
-    return Path(extract(str(fmu_file), str(tmp_path_factory.mktemp("unzipped"))))
 
 
 @pytest.fixture(scope="module")
@@ -183,14 +162,6 @@ del slave
 import gc; gc.collect()
 print("RESULT " + json.dumps({"rows": rows, "wall": wall, "tire_core": core}))
 """
-
-
-@pytest.fixture(scope="module")
-def c_host(tmp_path_factory):
-    exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", f"-I{ROOT / 'fmu' / 'native'}", "-o", str(exe), str(HOST_C),
-                    "-ldl"], check=True, capture_output=True)
-    return exe
 
 
 @pytest.fixture(scope="module")
