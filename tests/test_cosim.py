@@ -187,3 +187,15 @@ def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):
     assert "peak Fz" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["drop", "--mesh", "3x1", "--fmu", str(fmu_file)])
+
+
+def test_random_road_scenario_drives_the_fmu_over_its_profile(fmu_file, tmp_path):
+    """The ISO 8608 scenario writes its profile, the FMU reads it (road.type profile),
+    and the vehicle starts in equilibrium on it: Fz at the start is the weight."""
+    r = sc.random_road("D", speed_kmh=30.0, distance=0.02, seed=2, out=tmp_path, mesh=MESH, fmu=fmu_file,
+                       progress=False)
+    prof = np.loadtxt(tmp_path / "random_D_30kmh_road.csv", delimiter=",")
+    assert prof.shape[1] == 2 and np.ptp(prof[:, 1]) > 1e-3
+    Fz = r.record.array("Fz [N]")
+    assert Fz[0] == pytest.approx(r.summary["weight (m_s + m_u) g [N]"], rel=1e-3)
+    assert (tmp_path / "random_D_30kmh.png").exists() and (tmp_path / "random_D_30kmh.csv").exists()
