@@ -176,3 +176,22 @@ def test_internal_force_is_reduced_consistently(rng):
     assert np.array_equal(r[:, :3], f6[:, :3])
     assert np.allclose(r[:, 3], np.einsum("nc,nc->n", f6[:, 3:], T[:, :, 0]))
     assert np.allclose(r[:, 4], np.einsum("nc,nc->n", f6[:, 3:], T[:, :, 1]))
+
+
+@pytest.mark.parametrize("model", _models(), ids=["cylinder-orthotropic", "sphere", "distorted-plate"])
+def test_force_only_step_kernel_matches_assemble_shell_bitwise(model, rng):
+    """shell_force_step, the midpoint residual's force-only path, gives assemble_shell's
+    force, energy and round-off size bit for bit (with and without damping)."""
+    from tire_core.element import assemble_shell, shell_force_step
+    X0, D0, _ = random_state(model, rng)
+    X1, D1, T1 = random_state(model, rng, rigid=False)
+    X1 = X0 + 0.1 * (X1 - model.X0)
+    E0 = element_strains(X0, D0, model.conn, model.s0)
+    Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
+    for visc in (0.0, 0.7):
+        f_a, n_a = np.zeros((model.n_nodes, 6)), np.zeros(1)
+        W_a = assemble_shell(Xm, Dm, T1, X1, D1, T1, model.conn, model.s0, E0, 0.5, visc, model.Dw,
+                             np.zeros((0, 20, 20), np.int64), f_a, np.zeros(0), False, n_a, False)
+        f_b, n_b = np.zeros((model.n_nodes, 6)), np.zeros(1)
+        W_b = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_b, n_b)
+        assert np.array_equal(f_a, f_b) and np.array_equal(n_a, n_b) and W_a == W_b

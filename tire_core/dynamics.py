@@ -26,7 +26,7 @@ from numba import njit
 from .assembly import DofMap, internal
 from .constraints import Constraints
 from .director import nodal_bases, update_directors
-from .element import assemble_shell, element_strains
+from .element import assemble_shell, element_strains, shell_force_step
 from .errors import ConvergenceError, ModelError
 from .linsolve import factorize
 from .mass import MassMatrix
@@ -327,8 +327,11 @@ class MidpointIntegrator:
         data = np.zeros(dofs.nnz) if want_tangent else np.zeros(0)
         pos = dofs.pos if want_tangent else np.zeros((0, 20, 20), np.int64)
         noise = np.zeros(1)
-        Wst = assemble_shell(Xm, Dm, Tm, X1, D1, T1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, pos, f6, data,
-                             want_tangent, noise, False)
+        if want_tangent:
+            Wst = assemble_shell(Xm, Dm, Tm, X1, D1, T1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, pos, f6,
+                                 data, True, noise, False)
+        else:       # the same force, bit for bit, without the tangent work
+            Wst = shell_force_step(Xm, Dm, X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, f6, noise)
         V1 = 2.0 * (X1 - X0) / dt - V0
         W1 = 2.0 * (D1 - D0) / dt - W0
         inertia = self.mass.times((V1 - V0) / dt, (W1 - W0) / dt)

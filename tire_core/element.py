@@ -255,6 +255,170 @@ def element_force_tangent(Xe, s0e, Dwe):
 
 
 @njit(cache=True)
+def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
+    """The kinematic vectors of :func:`_strains_direct` into scratch arrays and the strains
+    s (NF,): tying-point vectors at, dtv (4, 3) and products sh (4,), and per Gauss point
+    kv (N_GP, 4, 3) = a_1, a_2, d_,1, d_,2.  Same arithmetic as _strains_direct."""
+    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
+    for t in range(4):
+        for c in range(3):
+            acc_a = 0.0
+            acc_d = 0.0
+            for I in range(4):
+                acc_a += tydN[t, I] * Xe[I, c]
+                acc_d += tyN[t, I] * Xe[4 + I, c]
+            at[t, c] = acc_a
+            dtv[t, c] = acc_d
+    for t in range(4):
+        sh[t] = at[t, 0] * dtv[t, 0] + at[t, 1] * dtv[t, 1] + at[t, 2] * dtv[t, 2]
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        for c in range(3):
+            x1 = 0.0
+            x2 = 0.0
+            y1 = 0.0
+            y2 = 0.0
+            for I in range(4):
+                x1 += dN[g, 0, I] * Xe[I, c]
+                x2 += dN[g, 1, I] * Xe[I, c]
+                y1 += dN[g, 0, I] * Xe[4 + I, c]
+                y2 += dN[g, 1, I] * Xe[4 + I, c]
+            kv[g, 0, c] = x1
+            kv[g, 1, c] = x2
+            kv[g, 2, c] = y1
+            kv[g, 3, c] = y2
+        a1 = kv[g, 0]
+        a2 = kv[g, 1]
+        d1 = kv[g, 2]
+        d2 = kv[g, 3]
+        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+        a11 = a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2]
+        a22 = a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]
+        a12 = a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2]
+        k11 = a1[0] * d1[0] + a1[1] * d1[1] + a1[2] * d1[2]
+        k22 = a2[0] * d2[0] + a2[1] * d2[1] + a2[2] * d2[2]
+        k12 = (a1[0] * d2[0] + a1[1] * d2[1] + a1[2] * d2[2]) + (a2[0] * d1[0] + a2[1] * d1[1] + a2[2] * d1[2])
+        s[o] = 0.5 * a11 - s0e[o]
+        s[o + 1] = 0.5 * a22 - s0e[o + 1]
+        s[o + 2] = a12 - s0e[o + 2]
+        s[o + 3] = k11 - s0e[o + 3]
+        s[o + 4] = k22 - s0e[o + 4]
+        s[o + 5] = k12 - s0e[o + 5]
+        s[o + 6] = wA * sh[0] + wC * sh[1] - s0e[o + 6]
+        s[o + 7] = wD * sh[2] + wB * sh[3] - s0e[o + 7]
+
+
+@njit(cache=True)
+def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise):
+    """The force-only path of :func:`assemble_shell` with ``same = False`` (the midpoint
+    rule's residual): the same force, energy and round-off size, bit for bit, without
+    the tangent work and without forming the strain gradients B (their entries are
+    products of the kinematic vectors and the shape functions, formed on the fly in the
+    same order of summation) and with no allocation per element.
+
+    Arguments as for :func:`assemble_shell`; returns the strain energy at q_R.
+    """
+    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
+    ne = conn.shape[0]
+    Xe = np.empty((8, 3))
+    s = np.empty(NF)
+    sL = np.empty(NF)
+    S = np.empty(NF)
+    at = np.empty((4, 3))
+    dtv = np.empty((4, 3))
+    sh = np.empty(4)
+    kv = np.empty((N_GP, 4, 3))
+    fp = np.empty((4, 3))
+    fd = np.empty((4, 3))
+    bk = np.empty(N_STRAIN)
+    aa = a + visc
+    bb = 1.0 - a - visc
+    Wtot = 0.0
+    for e in range(ne):
+        nodes = conn[e]
+        s0e = s0[e]
+        Dwe = Dw[e]
+        _gather(XR, DR, nodes, Xe)
+        _kinematics(Xe, s0e, at, dtv, sh, kv, s)
+        Wtot += _stresses(s, Dwe, S)
+        for k in range(NF):
+            s[k] = aa * s[k] + bb * s_prev[e, k]
+        _stresses(s, Dwe, S)
+        _gather(XL, DL, nodes, Xe)
+        _kinematics(Xe, s0e, at, dtv, sh, kv, sL)
+        for I in range(4):
+            for c in range(3):
+                fp[I, c] = 0.0
+                fd[I, c] = 0.0
+        ne2 = 0.0
+        for g in range(N_GP):
+            o = N_STRAIN * g
+            a1 = kv[g, 0]
+            a2 = kv[g, 1]
+            d1 = kv[g, 2]
+            d2 = kv[g, 3]
+            wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+            for i in range(N_STRAIN):
+                bk[i] = 0.0
+            for I in range(4):
+                u1 = dN[g, 0, I]
+                u2 = dN[g, 1, I]
+                for c in range(3):
+                    b0 = u1 * a1[c]
+                    b1 = u2 * a2[c]
+                    b2 = u1 * a2[c] + u2 * a1[c]
+                    b3 = u1 * d1[c]
+                    b3d = u1 * a1[c]
+                    b4 = u2 * d2[c]
+                    b4d = u2 * a2[c]
+                    b5 = u1 * d2[c] + u2 * d1[c]
+                    b5d = u2 * a1[c] + u1 * a2[c]
+                    b6 = wA * tydN[0, I] * dtv[0, c] + wC * tydN[1, I] * dtv[1, c]
+                    b6d = wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]
+                    b7 = wD * tydN[2, I] * dtv[2, c] + wB * tydN[3, I] * dtv[3, c]
+                    b7d = wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]
+                    # in the order of assemble_shell: k ascending, phi then d slots
+                    p = fp[I, c]
+                    p += S[o] * b0
+                    p += S[o + 1] * b1
+                    p += S[o + 2] * b2
+                    p += S[o + 3] * b3
+                    p += S[o + 4] * b4
+                    p += S[o + 5] * b5
+                    p += S[o + 6] * b6
+                    p += S[o + 7] * b7
+                    fp[I, c] = p
+                    q = fd[I, c]
+                    # (the membrane strains do not depend on the directors)
+                    q += S[o + 3] * b3d
+                    q += S[o + 4] * b4d
+                    q += S[o + 5] * b5d
+                    q += S[o + 6] * b6d
+                    q += S[o + 7] * b7d
+                    fd[I, c] = q
+                    bk[0] = max(bk[0], abs(b0))
+                    bk[1] = max(bk[1], abs(b1))
+                    bk[2] = max(bk[2], abs(b2))
+                    bk[3] = max(bk[3], abs(b3), abs(b3d))
+                    bk[4] = max(bk[4], abs(b4), abs(b4d))
+                    bk[5] = max(bk[5], abs(b5), abs(b5d))
+                    bk[6] = max(bk[6], abs(b6), abs(b6d))
+                    bk[7] = max(bk[7], abs(b7), abs(b7d))
+            for i in range(N_STRAIN):
+                sa = 0.0
+                for j in range(N_STRAIN):
+                    sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
+                ne2 += sa * bk[i]
+        noise[0] += (2.2e-16 * ne2) ** 2
+        for I in range(4):
+            n = nodes[I]
+            for c in range(3):
+                f6[n, c] += fp[I, c]
+                f6[n, 3 + c] += fd[I, c]
+    return Wtot
+
+
+@njit(cache=True)
 def _reduce_gradients(B, nodes, T, Br):
     """Strain gradients in the reduced unknowns: Br (NF, 20) = B P with P_I = diag(I3, T_I)."""
     for k in range(NF):
