@@ -145,3 +145,45 @@ def test_plate_on_flat_ground_carries_its_load_by_contact():
     assert np.isclose(contact.normal_force, q * 0.2 * 0.1, rtol=1e-8)
     # bottom face (chi = phi - h/2) at q / eps below the ground everywhere
     assert np.allclose(res.state.X[:, 2] - 0.005, ground - q / eps, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(ROADS))
+def test_road_ceiling_bounds_the_road(name):
+    """road_ceiling is above every height of the road (the contact kernel skips elements
+    above it)."""
+    from tire_core.contact import road_ceiling
+    road = ROADS[name]
+    x, y = np.meshgrid(np.linspace(-1.0, 1.5, 501), np.linspace(-1.0, 1.0, 41))
+    assert road.height(x, y).max() <= road_ceiling(road)
+
+
+@pytest.mark.parametrize("name", sorted(ROADS))
+def test_contact_element_skip_changes_nothing(name, rng, monkeypatch):
+    """Skipping the elements above the road's ceiling gives the same force, tangent and
+    statistics, bit for bit, as evaluating every contact point (with friction over a step)."""
+    import tire_core.contact as contact_mod
+    from tire_core.assembly import DofMap
+    road = ROADS[name]
+    X, c = rectangle(0.6, 0.6, 12, 12)
+    X = X[:, [1, 0, 2]] + [0.0, 0.0, 0.011]
+    X[:, 2] += 0.08 * X[:, 0] + 0.02 * np.sin(9 * X[:, 1])      # partly in contact, partly far above
+    model = ShellModel(X, c, Section(0.004, Isotropic(1e7, 0.4)))
+    contact = Contact(model, road, penalty=1e9, points=3, friction=0.8)
+    dofs = DofMap(model.conn, np.ones((model.n_nodes, 5), bool))
+    X0, D0, T0 = random_state(model, rng, pos_amp=0.002, rot_amp=0.05, rigid=False)
+    X1 = X0 + 1e-4 * rng.normal(size=X0.shape)
+    D1, T1 = D0, T0
+
+    def evaluate():
+        f = contact.force_step(model, X0, D0, X1, D1, 1.0, 1e-4)
+        st = contact.stats.copy()
+        data = np.zeros(dofs.nnz)
+        contact.tangent_step(model, X0, D0, X1, D1, T1, T1, 1.0, 1e-4, dofs, data)
+        return f, st, data
+
+    fast = evaluate()
+    monkeypatch.setattr(contact_mod, "road_ceiling", lambda road: np.inf)
+    full = evaluate()
+    assert full[1][0] > 0
+    for a, b in zip(fast, full):
+        assert np.array_equal(a, b)

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from .errors import ModelError
-from .road import closest_point, make_road, road_eval
+from .road import CLEAT, FLAT, GRID, RAMP, SINE, STEP, closest_point, make_road, road_eval
 from .shape import shape
 
 
@@ -38,9 +38,28 @@ def trapezoid_points(n):
     return xi, wt
 
 
+def road_ceiling(road):
+    """An upper bound of the road's height h(x, y) over the whole plane [m] (+inf for a
+    road kind not known here): every point of the outer surface above it is out of
+    contact."""
+    k, p = road.kind, road.params
+    if k == FLAT:
+        top = p[0]
+    elif k in (CLEAT, STEP, RAMP):       # z0 + a profile between 0 and the height
+        top = p[-1] + max(p[0], 0.0)
+    elif k == SINE:
+        top = p[3] + abs(p[0])
+    elif k == GRID:                      # B-spline: a convex combination of coefficients
+        top = float(np.max(road.grid))
+    else:
+        return np.inf
+    # (a margin far above the round-off of h and of the surface points)
+    return float(top) + 1e-6 * (1.0 + abs(float(top)))
+
+
 @njit(cache=True)
 def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, grid, pos, f6, data,
-                     want_tangent, stats, cp_out, Xa, Da, Xb, Db, inv_dt, mu, v_reg, cn):
+                     want_tangent, stats, cp_out, Xa, Da, Xb, Db, inv_dt, mu, v_reg, cn, ceiling=np.inf):
     """Add contact forces to f6 (nn, 6) and the reduced tangent (-d f_ext / d u) to data.
 
     Normal contact is evaluated at (X, D).  With ``mu > 0`` and ``inv_dt > 0`` regularised
@@ -66,6 +85,11 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
     stats : also accumulates [4:7], the friction force components [N]
     T, TR : (nn, 3, 2) nodal bases of the director equations (rows) and of the director
         unknowns (columns); the same in statics
+    ceiling : an upper bound of the road height (:func:`road_ceiling`).  The points of an
+        element are convex combinations of its nodal surface points (the shape functions
+        are >= 0), so an element whose nodes are all above it has no point in contact and
+        is skipped (when no ``cp_out`` is requested): the same result, fewer road
+        evaluations.
     """
     friction = mu > 0.0 and inv_dt > 0.0
     sv = np.empty(3)
@@ -82,6 +106,12 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
         e = elems[ie]
         nodes = conn[e]
         hh = hhalf[ie]
+        if not keep:
+            zlow = np.inf
+            for I in range(4):
+                zlow = min(zlow, X[nodes[I], 2] + hh * D[nodes[I], 2])
+            if zlow > ceiling:
+                continue
         for k in range(npt):
             for c in range(3):
                 acc = 0.0
@@ -278,7 +308,7 @@ class Contact:
             inv_dt, mu = 1.0 / dt, self.mu
         assemble_contact(X, D, T, T if TR is None else TR, self.model.conn, self.elements, self.hhalf, self.cpN, self.cpw, self.penalty,
                          r.kind, r.params, r.grid, pos, f6, data, want_tangent, self.stats, cp_out,
-                         Xa, Da, Xb, Db, inv_dt, mu, self.v_reg, cn)
+                         Xa, Da, Xb, Db, inv_dt, mu, self.v_reg, cn, road_ceiling(r))
 
     def patch(self, X, D):
         """Contact points at a configuration: (x, y, pressure [Pa], gap [m]) of each, (n, 4).
