@@ -82,19 +82,11 @@ _DN, _TYN, _TYDN, _TYW = _direct_constants()
 
 
 @njit(cache=True)
-def _strains_direct(Xe, s0e, s, B, want_B=True):
-    """What :func:`_strains` computes, from the kinematic vectors of each Gauss point
-    (the gradients B only if ``want_B``).
-
-    The forms C_k of :mod:`tire_core.shape` are outer products of shape-function vectors
-    (membrane ``1/2 a_a.a_b``, bending ``a_a.d_,b``, tying-point shear ``a.d``), so
-    ``B_k = C_k X`` are those vectors times the base vectors a_1, a_2, d_,1, d_,2 (and
-    a, d at the tying points): no sparse loop over the 704 form entries.
-    """
+def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
+    """The kinematic vectors of an element into scratch arrays, and its strains s (NF,):
+    tying-point vectors at = sum dN_t phi, dtv = sum N_t d (4, 3) and their products
+    sh (4,), and per Gauss point kv (N_GP, 4, 3) = a_1, a_2, d_,1, d_,2."""
     dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
-    # tying points: a_t = sum dN_t phi, d_t = sum N_t d
-    at = np.empty((4, 3))
-    dt = np.empty((4, 3))
     for t in range(4):
         for c in range(3):
             acc_a = 0.0
@@ -103,14 +95,9 @@ def _strains_direct(Xe, s0e, s, B, want_B=True):
                 acc_a += tydN[t, I] * Xe[I, c]
                 acc_d += tyN[t, I] * Xe[4 + I, c]
             at[t, c] = acc_a
-            dt[t, c] = acc_d
-    sh = np.empty(4)
+            dtv[t, c] = acc_d
     for t in range(4):
-        sh[t] = at[t, 0] * dt[t, 0] + at[t, 1] * dt[t, 1] + at[t, 2] * dt[t, 2]
-    a1 = np.empty(3)
-    a2 = np.empty(3)
-    d1 = np.empty(3)
-    d2 = np.empty(3)
+        sh[t] = at[t, 0] * dtv[t, 0] + at[t, 1] * dtv[t, 1] + at[t, 2] * dtv[t, 2]
     for g in range(N_GP):
         o = N_STRAIN * g
         for c in range(3):
@@ -123,9 +110,57 @@ def _strains_direct(Xe, s0e, s, B, want_B=True):
                 x2 += dN[g, 1, I] * Xe[I, c]
                 y1 += dN[g, 0, I] * Xe[4 + I, c]
                 y2 += dN[g, 1, I] * Xe[4 + I, c]
-            a1[c], a2[c], d1[c], d2[c] = x1, x2, y1, y2
+            kv[g, 0, c] = x1
+            kv[g, 1, c] = x2
+            kv[g, 2, c] = y1
+            kv[g, 3, c] = y2
+        a1 = kv[g, 0]
+        a2 = kv[g, 1]
+        d1 = kv[g, 2]
+        d2 = kv[g, 3]
         wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
-        for I in range(4 if want_B else 0):
+        a11 = a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2]
+        a22 = a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]
+        a12 = a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2]
+        k11 = a1[0] * d1[0] + a1[1] * d1[1] + a1[2] * d1[2]
+        k22 = a2[0] * d2[0] + a2[1] * d2[1] + a2[2] * d2[2]
+        k12 = (a1[0] * d2[0] + a1[1] * d2[1] + a1[2] * d2[2]) + (a2[0] * d1[0] + a2[1] * d1[1] + a2[2] * d1[2])
+        s[o] = 0.5 * a11 - s0e[o]
+        s[o + 1] = 0.5 * a22 - s0e[o + 1]
+        s[o + 2] = a12 - s0e[o + 2]
+        s[o + 3] = k11 - s0e[o + 3]
+        s[o + 4] = k22 - s0e[o + 4]
+        s[o + 5] = k12 - s0e[o + 5]
+        s[o + 6] = wA * sh[0] + wC * sh[1] - s0e[o + 6]
+        s[o + 7] = wD * sh[2] + wB * sh[3] - s0e[o + 7]
+
+
+@njit(cache=True)
+def _strains_direct(Xe, s0e, s, B, want_B=True):
+    """What :func:`_strains` computes, from the kinematic vectors of each Gauss point
+    (the gradients B only if ``want_B``).
+
+    The forms C_k of :mod:`tire_core.shape` are outer products of shape-function vectors
+    (membrane ``1/2 a_a.a_b``, bending ``a_a.d_,b``, tying-point shear ``a.d``), so
+    ``B_k = C_k X`` are those vectors times the base vectors a_1, a_2, d_,1, d_,2 (and
+    a, d at the tying points): no sparse loop over the 704 form entries.
+    """
+    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
+    at = np.empty((4, 3))
+    dt = np.empty((4, 3))
+    sh = np.empty(4)
+    kv = np.empty((N_GP, 4, 3))
+    _kinematics(Xe, s0e, at, dt, sh, kv, s)
+    if not want_B:
+        return
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        a1 = kv[g, 0]
+        a2 = kv[g, 1]
+        d1 = kv[g, 2]
+        d2 = kv[g, 3]
+        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+        for I in range(4):
             u1 = dN[g, 0, I]
             u2 = dN[g, 1, I]
             for c in range(3):
@@ -145,20 +180,6 @@ def _strains_direct(Xe, s0e, s, B, want_B=True):
                 B[o + 6, 4 + I, c] = wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]
                 B[o + 7, I, c] = wD * tydN[2, I] * dt[2, c] + wB * tydN[3, I] * dt[3, c]
                 B[o + 7, 4 + I, c] = wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]
-        a11 = a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2]
-        a22 = a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]
-        a12 = a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2]
-        k11 = a1[0] * d1[0] + a1[1] * d1[1] + a1[2] * d1[2]
-        k22 = a2[0] * d2[0] + a2[1] * d2[1] + a2[2] * d2[2]
-        k12 = (a1[0] * d2[0] + a1[1] * d2[1] + a1[2] * d2[2]) + (a2[0] * d1[0] + a2[1] * d1[1] + a2[2] * d1[2])
-        s[o] = 0.5 * a11 - s0e[o]
-        s[o + 1] = 0.5 * a22 - s0e[o + 1]
-        s[o + 2] = a12 - s0e[o + 2]
-        s[o + 3] = k11 - s0e[o + 3]
-        s[o + 4] = k22 - s0e[o + 4]
-        s[o + 5] = k12 - s0e[o + 5]
-        s[o + 6] = wA * sh[0] + wC * sh[1] - s0e[o + 6]
-        s[o + 7] = wD * sh[2] + wB * sh[3] - s0e[o + 7]
 
 
 @njit(cache=True)
@@ -252,60 +273,6 @@ def element_force_tangent(Xe, s0e, Dwe):
                 if dij != 0.0:
                     K += dij * np.outer(Bf[o + i], Bf[o + j])
     return W, f, K
-
-
-@njit(cache=True)
-def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
-    """The kinematic vectors of :func:`_strains_direct` into scratch arrays and the strains
-    s (NF,): tying-point vectors at, dtv (4, 3) and products sh (4,), and per Gauss point
-    kv (N_GP, 4, 3) = a_1, a_2, d_,1, d_,2.  Same arithmetic as _strains_direct."""
-    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
-    for t in range(4):
-        for c in range(3):
-            acc_a = 0.0
-            acc_d = 0.0
-            for I in range(4):
-                acc_a += tydN[t, I] * Xe[I, c]
-                acc_d += tyN[t, I] * Xe[4 + I, c]
-            at[t, c] = acc_a
-            dtv[t, c] = acc_d
-    for t in range(4):
-        sh[t] = at[t, 0] * dtv[t, 0] + at[t, 1] * dtv[t, 1] + at[t, 2] * dtv[t, 2]
-    for g in range(N_GP):
-        o = N_STRAIN * g
-        for c in range(3):
-            x1 = 0.0
-            x2 = 0.0
-            y1 = 0.0
-            y2 = 0.0
-            for I in range(4):
-                x1 += dN[g, 0, I] * Xe[I, c]
-                x2 += dN[g, 1, I] * Xe[I, c]
-                y1 += dN[g, 0, I] * Xe[4 + I, c]
-                y2 += dN[g, 1, I] * Xe[4 + I, c]
-            kv[g, 0, c] = x1
-            kv[g, 1, c] = x2
-            kv[g, 2, c] = y1
-            kv[g, 3, c] = y2
-        a1 = kv[g, 0]
-        a2 = kv[g, 1]
-        d1 = kv[g, 2]
-        d2 = kv[g, 3]
-        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
-        a11 = a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2]
-        a22 = a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]
-        a12 = a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2]
-        k11 = a1[0] * d1[0] + a1[1] * d1[1] + a1[2] * d1[2]
-        k22 = a2[0] * d2[0] + a2[1] * d2[1] + a2[2] * d2[2]
-        k12 = (a1[0] * d2[0] + a1[1] * d2[1] + a1[2] * d2[2]) + (a2[0] * d1[0] + a2[1] * d1[1] + a2[2] * d1[2])
-        s[o] = 0.5 * a11 - s0e[o]
-        s[o + 1] = 0.5 * a22 - s0e[o + 1]
-        s[o + 2] = a12 - s0e[o + 2]
-        s[o + 3] = k11 - s0e[o + 3]
-        s[o + 4] = k22 - s0e[o + 4]
-        s[o + 5] = k12 - s0e[o + 5]
-        s[o + 6] = wA * sh[0] + wC * sh[1] - s0e[o + 6]
-        s[o + 7] = wD * sh[2] + wB * sh[3] - s0e[o + 7]
 
 
 @njit(cache=True)
