@@ -6,10 +6,11 @@ assembly (shell, inertia, pressure, contact, friction) against the sparse LU
 factorization and solves, all from one run.  Target: real-time factor <= 50 on one core
 (Project Chrono's shell tire: 650-1000).
 
-Run: ``python bench/bench_cleat.py [--around 96 --across 20 --window 0.02]``.  The
-window is the simulated time measured, over the cleat (default 20 ms), after a run-in
-(default 5 ms, not timed) in which the start transient of the rigid-rolling initial
-state settles.
+Run: ``python bench/bench_cleat.py [--around 96 --across 20 --window 0.05 --dt 1e-4]``.  The
+window is the simulated time measured (default 50 ms: the cleat passes the whole
+contact patch, from first touch at the front of the tread to leaving it at the back),
+after a run-in (default 5 ms, not timed) in which the start transient of the
+rigid-rolling initial state settles; the cleat meets the tread at the end of the run-in.
 """
 import argparse
 import time
@@ -25,7 +26,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--around", type=int, default=96)
     ap.add_argument("--across", type=int, default=20)
-    ap.add_argument("--window", type=float, default=0.02)
+    ap.add_argument("--window", type=float, default=0.05)
     ap.add_argument("--dt", type=float, default=1e-4)
     ap.add_argument("--run-in", type=float, default=0.005)
     ap.add_argument("--predictor", choices=("chord", "velocity"), default="chord",
@@ -35,12 +36,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     tire = build_tire(n_around=a.around, n_across=a.across)
     v = 20 / 3.6
-    # spin at the free-rolling speed (two short runs, untimed), the cleat at the patch's
-    # leading edge after the run-in, so that the window covers the impact
+    # spin at the free-rolling speed (two short runs, untimed); the cleat meets the tread
+    # at the end of the run-in, so that the window covers its passage
     t = time.perf_counter()
     slip = free_rolling_slip(tire, v)      # (always with the integrator's defaults)
     t_cal = time.perf_counter() - t
-    s = cleat_setup(tire, v, cleat_x=0.06 + v * a.run_in, slip=slip)
+    s = cleat_setup(tire, v, approach=v * a.run_in, slip=slip)
     s.integrator.predictor, s.integrator.broyden = a.predictor, not a.no_broyden
     # count the steps that Newton could not do whole (advance() then halves them)
     halved = [0]

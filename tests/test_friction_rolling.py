@@ -103,15 +103,31 @@ def test_braking_slip_gives_a_force_against_the_slip(tire):
 def test_fixed_axle_cleat_run_shows_the_fz_and_fx_spikes(tire):
     """Coarse mesh over the 10 x 20 mm cleat at 20 km/h: Fz and Fx leave their rolling
     values by far while the cleat passes through the contact patch."""
-    s = cleat_setup(tire, 20 / 3.6, cleat_x=0.10)
+    s = cleat_setup(tire, 20 / 3.6, approach=0.03)      # meets the tread at x = 0.03 m
     r = run(s, 0.04, dt=2e-4)
     x = r.x
     before = (x > 0.01) & (x < 0.03)
-    over = np.abs(x - 0.10) < 0.06
+    over = np.abs(x - s.cleat_x) < 0.06
     Fz0, Fx0 = r.force[before, 2].mean(), r.force[before, 0].mean()
     assert r.force[over, 2].max() > Fz0 + 500, "no Fz spike over the cleat"
     assert np.abs(r.force[over, 0] - Fx0).max() > 300, "no Fx spike over the cleat"
     assert np.all(np.isfinite(r.force))
+
+
+def test_cleat_inside_the_pressed_tire_is_refused(tire):
+    """A cleat closer to the axle than the front of the pressed tread would start the run
+    with the cleat inside the tread: the setup refuses it and names the distance.  The
+    default position is clear: in the static state the cleat road gives the contact
+    force of the flat ground."""
+    with pytest.raises(ModelError, match=r"cleat_x = 0.1 m puts the cleat into the pressed tire; it must be at least 0\.1"):
+        cleat_setup(tire, 20 / 3.6, cleat_x=0.10)
+    s = cleat_setup(tire, 20 / 3.6)
+    st, m = s.state, tire.model
+    on_cleat = s.contact.force(m, st.X, st.D, 1.0)
+    s.contact.road = Flat(s.ground)
+    on_flat = s.contact.force(m, st.X, st.D, 1.0)
+    assert np.abs(on_flat).max() > 100.0                     # the tire stands on the ground
+    assert np.abs(on_cleat - on_flat).max() < 1e-9 * np.abs(on_flat).max()
 
 
 def test_chord_predictor_and_broyden_change_only_the_iteration(tire):

@@ -16,11 +16,13 @@ from .rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, cleat_setup, free_rollin
 from .tire import build_tire
 
 
-def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=0.15, dt=1e-4, deflection=0.02, pressure=2.5e5,
+def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=0.02, pressure=2.5e5,
               friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, points=3, progress=None, calibrate=True):
     """Fixed-axle cleat run; returns the :class:`~tire_core.rolling.RollingRun`.
 
-    The axle starts ``cleat_x`` before the cleat and travels ``distance`` [m].  With
+    The axle starts ``cleat_x`` before the cleat (default: 10 mm more than the distance
+    at which the cleat would touch the pressed tire, :func:`~tire_core.rolling.cleat_clearance`;
+    0.153 m for the default tire) and travels ``distance`` [m].  With
     ``calibrate`` the rim spins at the free-rolling speed found by
     :func:`~tire_core.rolling.free_rolling_slip` (two short runs on flat ground first).
     """
@@ -29,7 +31,9 @@ def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=0.15, dt=1e-4, deflection=
     slip = free_rolling_slip(tire, v, pressure, deflection, **kw) if calibrate else 0.0
     s = cleat_setup(tire, v, pressure=pressure, deflection=deflection, cleat_x=cleat_x, slip=slip, **kw)
     t_end = dt * max(1, int(round(distance / v / dt)))
-    return run(s, t_end, dt=dt, progress=progress)
+    r = run(s, t_end, dt=dt, progress=progress)
+    r.cleat_x = s.cleat_x
+    return r
 
 
 def main(argv=None):
@@ -84,7 +88,7 @@ def main(argv=None):
     for v, r in runs.items():
         ax[0].plot(r.x, r.force[:, 2] / 1e3, label=f"{v:g} km/h")
         ax[1].plot(r.x, r.force[:, 0] / 1e3, label=f"{v:g} km/h")
-    ax[0].set(ylabel="Fz on the rim [kN]", title="Fixed-axle cleat test, 10 x 20 mm cleat at x = 0.15 m")
+    ax[0].set(ylabel="Fz on the rim [kN]", title=f"Fixed-axle cleat test, 10 x 20 mm cleat at x = {r.cleat_x:.3f} m")
     ax[1].set(ylabel="Fx on the rim [kN]", xlabel="axle position x [m]")
     for x in ax:
         x.grid(alpha=0.3)

@@ -38,6 +38,7 @@ class RollingRun:
     friction: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     wall: float = 0.0
+    cleat_x: float = float("nan")                                          # cleat centre [m], cleat runs
 
     def as_columns(self):
         return {"t [s]": self.t, "x [m]": self.x, "Fx [N]": self.force[:, 0], "Fy [N]": self.force[:, 1],
@@ -160,12 +161,42 @@ def free_rolling_slip(tire, speed, pressure=2.5e5, deflection=0.02, window=0.01,
     return float(trial[0] - My[0] * (trial[1] - trial[0]) / (My[1] - My[0]))
 
 
-def cleat_setup(tire, speed, pressure=2.5e5, deflection=0.02, cleat_x=0.25, height=0.010, width=0.020, **kw):
+def cleat_clearance(setup, height=0.010, width=0.020, edge=0.002):
+    """Smallest distance ahead of the axle [m] at which a cleat (centre) clears the tire
+    of ``setup`` in its static state: the front-most node of the outer surface lower
+    than ``height`` above the ground, plus one element length around (the surface
+    between nodes), half the width, and three edge lengths of the tanh flank (where the
+    flank is down to e^-6 of H)."""
+    m = setup.tire.model
+    st = setup.state
+    chi = st.X + 0.5 * m.thickness_at_nodes()[:, None] * st.D
+    low = chi[:, 2] < setup.ground + height
+    front = float(np.max(chi[low, 0])) - float(setup.centre0[0])
+    element = 2.0 * np.pi * setup.unloaded_radius / setup.tire.n_around
+    return front + element + 0.5 * width + 3.0 * edge
+
+
+def cleat_setup(tire, speed, pressure=2.5e5, deflection=0.02, cleat_x=None, height=0.010, width=0.020,
+                approach=0.010, **kw):
     """Fixed-axle cleat test: the cleat (default 10 x 20 mm) at ``cleat_x`` ahead of the
-    axle on the ground of the static press-down.  Give ``slip=free_rolling_slip(...)``
-    to spin the rim at the free-rolling speed."""
+    axle on the ground of the static press-down (default: ``approach`` [m] beyond
+    :func:`cleat_clearance`, so that the cleat meets the tread after the axle has
+    travelled ``approach``).  Give ``slip=free_rolling_slip(...)`` to spin the rim at the
+    free-rolling speed.
+
+    Raises ModelError if the cleat would touch the statically pressed tire at the start
+    (``cleat_x`` below :func:`cleat_clearance`): the run would start with the cleat
+    inside the tread, an impact that is not the test's."""
     s = RollingSetup(tire, pressure, deflection, None, speed, **kw)
-    cleat = Cleat(height, width, x=cleat_x, z0=s.ground)
+    edge = 0.002                        # Cleat's default rounding of the flanks [m]
+    clear = cleat_clearance(s, height, width, edge)
+    if cleat_x is None:
+        cleat_x = clear + float(approach)
+    cleat = Cleat(height, width, x=cleat_x, edge=edge, z0=s.ground)
+    if cleat_x < clear:
+        raise ModelError(f"cleat_x = {cleat_x!r} m puts the cleat into the pressed tire; it must be at least "
+                         f"{clear:.4f} m ahead of the axle for this tire and deflection")
     s.road = cleat
     s.contact.road = cleat
+    s.cleat_x = float(cleat_x)
     return s
