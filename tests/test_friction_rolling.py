@@ -135,9 +135,12 @@ def test_chord_predictor_and_broyden_change_only_the_iteration(tire):
     factorization reach the solution of the plain endpoint-velocity / modified-Newton
     iteration to within the Newton tolerance, in fewer iterations."""
     import copy
-    s = RollingSetup(tire, 2.5e5, 0.02, speed=5.0)
+    s = RollingSetup(tire, 2.5e5, 0.02, speed=5.0, rtol=1e-8)
     plain = copy.deepcopy(s)
     plain.integrator.predictor, plain.integrator.broyden = "velocity", False
+    # plain modified Newton needs the strict refresh rule to finish a step within
+    # max_iter; a halved step would be another discretization, not another iteration
+    plain.integrator.contraction = 0.2
     r = run(s, 0.004, dt=2e-4)
     r0 = run(plain, 0.004, dt=2e-4)
     scale = np.abs(r0.force).max()

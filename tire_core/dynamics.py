@@ -119,6 +119,12 @@ class MidpointIntegrator:
     reuse : bool
         Reuse the factorized Jacobian while the residual falls by at least ``contraction``
         per iteration (a modified Newton), refresh it otherwise.
+    contraction : float
+        Default 0.7.  A factorization costs as much as 10 to 20 iterations with it
+        (10k unknowns), so a slowly contracting iteration with Broyden updates is cheaper
+        than a refresh: in the 20 km/h cleat run (96 x 20, bench/bench_cleat.py) 0.7 took
+        14 % less time per step than 0.2 at dt = 1e-4 s and 34 % less at 5e-4 s, with the
+        same solution to the Newton tolerance.
     predictor : {"chord", "velocity"}
         Start of Newton's iteration.  "velocity": ``q_n + dt v_n``.  "chord" (default):
         ``q_n + dt (q_n - q_{n-1})/dt_{n-1}`` when the step continues the previous one (the
@@ -138,7 +144,7 @@ class MidpointIntegrator:
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
-                 reuse=True, contraction=0.2, load_factor=None, damping=0.0, predictor="chord",
+                 reuse=True, contraction=0.7, load_factor=None, damping=0.0, predictor="chord",
                  broyden=True, broyden_memory=10):
         self.model = model
         self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)

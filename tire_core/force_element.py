@@ -97,7 +97,10 @@ class TireForceElement:
     v_reg : float
         Friction regularisation velocity [m/s].
     rtol : float
-        Newton tolerance of the time steps.
+        Newton tolerance of the time steps, relative to the largest of the inertia,
+        internal and external force norms.  Default 1e-6: in the 20 km/h cleat run
+        (96 x 20) it moves the rim force by less than 1e-3 N against 1e-8, a tenth of the
+        iterations' cost less (bench/bench_cleat.py).
     max_iter : int
         Newton iterations allowed per substep.
     max_halvings : int
@@ -106,7 +109,7 @@ class TireForceElement:
 
     def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
                  penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
-                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=1e-8, max_iter=20, max_halvings=4):
+                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=1e-6, max_iter=20, max_halvings=4):
         for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
                             ("gravity", gravity, 0.0)):
             if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):

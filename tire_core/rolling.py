@@ -65,11 +65,14 @@ class RollingSetup:
         Longitudinal slip of the rim spin: omega = (1 + slip) speed / R_e, with the
         effective rolling radius R_e = R_0 - deflection/3 (a common approximation for
         radial tires).  slip < 0 brakes, > 0 drives.
+    rtol : float
+        Newton tolerance of the time steps, relative to the force scale (see
+        :class:`~tire_core.force_element.TireForceElement`; default 1e-6).
     """
 
     def __init__(self, tire, pressure=2.5e5, deflection=0.02, road=None, speed=5.0, slip=0.0,
                  friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY, points=3,
-                 v_reg=0.05, rtol=1e-8):
+                 v_reg=0.05, rtol=1e-6):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
         m = tire.model
