@@ -72,7 +72,7 @@ class ShellTire(Fmi2Slave):
                     "road.x": 1.0, "road.edge": 0.002, "road.amplitude": 0.01, "road.wavelength": 1.0,
                     "road.phase": 0.0, "road.file": "",
                     "friction": None, "damping": None, "contact.penalty": None, "contact.points_per_edge": None,
-                    "solver.dt": None, "solver.rtol": 1e-6, "solver.max_iterations": 20,
+                    "solver.dt": None, "solver.rtol": 1e-4, "solver.max_iterations": 20,
                     "solver.max_halvings": 4, "gravity": None, "init.vertical_load": 0.0}
         from tire_core import force_element as fe
         from tire_core.experiments import DEFAULT_PENALTY

@@ -119,7 +119,7 @@ def test_a_discarded_step_is_retried_in_halves(fmu_file):
     """A tire that may take only one internal step per communication step with 12
     Newton iterations discards some steps at the cleat; the master halves them and the
     run completes.  Without halving the same run stops and names the step."""
-    params = {"solver.dt": 1e-3, "solver.max_iterations": 12, "solver.max_halvings": 0}
+    params = {"solver.dt": 1e-3, "solver.max_iterations": 12, "solver.max_halvings": 0, "solver.rtol": 1e-6}
     r = sc.cleat(20.0, fmu=fmu_file, step=1e-3, tire_parameters=params, **CLEAT)
     print(f"discarded steps: {r.summary['discarded steps']} of {r.summary['steps']}")
     assert r.summary["discarded steps"] > 0

@@ -114,8 +114,9 @@ def test_bad_inputs_are_refused_with_the_value_named(tire, first_contact):
 
 def test_a_failed_step_leaves_the_state_as_it_was(tire, first_contact):
     """Newton limited to one iteration and no halving cannot follow a rim that moves
-    2 m/s down into the road: the step is refused, says where, and nothing changed."""
-    fe = TireForceElement(tire, max_iter=1, max_halvings=0).initialize([0.0, 0.0, first_contact - 0.01])
+    2 m/s down into the road to a tolerance of 1e-8 (one iteration reaches the default
+    1e-4): the step is refused, says where, and nothing changed."""
+    fe = TireForceElement(tire, max_iter=1, max_halvings=0, rtol=1e-8).initialize([0.0, 0.0, first_contact - 0.01])
     before = fe.get_state()
     with pytest.raises(ConvergenceError, match=r"substep 1 of 10"):
         fe.advance(1e-3, [0.0, 0.0, first_contact - 0.01], [1, 0, 0, 0], [0, 0, -2.0], [0, 0, 0])

@@ -98,9 +98,12 @@ class TireForceElement:
         Friction regularisation velocity [m/s].
     rtol : float
         Newton tolerance of the time steps, relative to the largest of the inertia,
-        internal and external force norms.  Default 1e-6: in the 20 km/h cleat run
-        (96 x 20) it moves the rim force by less than 1e-3 N against 1e-8, a tenth of the
-        iterations' cost less (bench/bench_cleat.py).
+        internal and external force norms (about 6.6 kN for the default tire at 2.5 bar,
+        so 1e-4 leaves a force imbalance of 0.66 N over all unknowns).  Default 1e-4: in
+        the 20 km/h cleat run (96 x 20, dt = 1e-4 s, 50 ms over the cleat) it moves the
+        rim force by at most 0.15 N against 1e-6, in 3.0 instead of 5.8 Newton iterations
+        per step; the time-step error of that run is 0.18 % of the force range, the mesh
+        error several per cent (bench/study_cleat.py).
     max_iter : int
         Newton iterations allowed per substep.
     max_halvings : int
@@ -109,7 +112,7 @@ class TireForceElement:
 
     def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
                  penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
-                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=1e-6, max_iter=20, max_halvings=4):
+                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=1e-4, max_iter=20, max_halvings=4):
         for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
                             ("gravity", gravity, 0.0)):
             if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):

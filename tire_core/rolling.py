@@ -67,12 +67,12 @@ class RollingSetup:
         radial tires).  slip < 0 brakes, > 0 drives.
     rtol : float
         Newton tolerance of the time steps, relative to the force scale (see
-        :class:`~tire_core.force_element.TireForceElement`; default 1e-6).
+        :class:`~tire_core.force_element.TireForceElement`; default 1e-4).
     """
 
     def __init__(self, tire, pressure=2.5e5, deflection=0.02, road=None, speed=5.0, slip=0.0,
                  friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY, points=3,
-                 v_reg=0.05, rtol=1e-6):
+                 v_reg=0.05, rtol=1e-4):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
         m = tire.model
