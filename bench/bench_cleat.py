@@ -13,11 +13,13 @@ after a run-in (default 5 ms, not timed) in which the start transient of the
 rigid-rolling initial state settles; the cleat meets the tread at the end of the run-in.
 """
 import argparse
+import os
 import time
 
 import numpy as np
 
 import tire_core.dynamics as dyn
+from tire_core.linsolve import LinearSolver
 from tire_core.rolling import cleat_setup, free_rolling_slip, run
 from tire_core.tire import build_tire
 
@@ -32,8 +34,12 @@ def main(argv=None):
     ap.add_argument("--predictor", choices=("chord", "velocity"), default="chord",
                     help="Newton start of each step (MidpointIntegrator predictor)")
     ap.add_argument("--no-broyden", action="store_true", help="plain modified Newton (no Broyden updates)")
+    ap.add_argument("--linear-solver", choices=("auto", "superlu", "pardiso"), default=None,
+                    help="sparse solver of the tangent (default: SHELLTIRE_LINEAR_SOLVER or auto)")
     ap.add_argument("--save", default=None, help="write t, force, moment, iterations to this .npz file")
     a = ap.parse_args(argv)
+    if a.linear_solver:
+        os.environ["SHELLTIRE_LINEAR_SOLVER"] = a.linear_solver
     tire = build_tire(n_around=a.around, n_across=a.across)
     v = 20 / 3.6
     # spin at the free-rolling speed (two short runs, untimed); the cleat meets the tread
@@ -55,11 +61,11 @@ def main(argv=None):
     run(s, a.run_in, dt=a.dt)
     halved_run_in, halved[0] = halved[0], 0
     timers = {"factorize": 0.0, "solve+residual": 0.0}
-    orig_fact, orig_res = dyn.factorize, dyn.MidpointIntegrator._residual
+    orig_fact, orig_res = LinearSolver.factorize, dyn.MidpointIntegrator._residual
 
-    def timed_fact(K):
+    def timed_fact(self, K):
         t = time.perf_counter()
-        out = orig_fact(K)
+        out = orig_fact(self, K)
         timers["factorize"] += time.perf_counter() - t
         return out
 
@@ -68,16 +74,16 @@ def main(argv=None):
         out = orig_res(self, *args)
         timers["solve+residual"] += time.perf_counter() - t
         return out
-    dyn.factorize = timed_fact
+    LinearSolver.factorize = timed_fact
     dyn.MidpointIntegrator._residual = timed_res
     nfact = []
     r = run(s, a.window, dt=a.dt, callback=lambda st, info: nfact.append(info.factorizations))
-    dyn.factorize, dyn.MidpointIntegrator._residual = orig_fact, orig_res
+    LinearSolver.factorize, dyn.MidpointIntegrator._residual = orig_fact, orig_res
     wall = r.wall
     asm = timers["solve+residual"]
     lu = timers["factorize"]
     print(f"mesh {tire.model.n_elements} elements, {tire.model.n_dof} unknowns; {len(r.t)} steps of {a.dt:g} s "
-          f"over the cleat at 20 km/h")
+          f"over the cleat at 20 km/h; linear solver {s.integrator.linear.backend}")
     print(f"wall time {wall:.1f} s for {r.t[-1] - r.t[0] + a.dt:.3f} s simulated: real-time factor "
           f"{wall / a.window:.0f}   (target <= 50; Chrono ChReissnerTire 650-1000)")
     print(f"Newton iterations per step {r.iterations.mean():.2f}, factorizations per step {np.mean(nfact):.2f}")

@@ -28,7 +28,7 @@ from .constraints import Constraints
 from .director import nodal_bases, update_directors
 from .element import assemble_shell, element_strains, shell_force_step
 from .errors import ConvergenceError, ModelError
-from .linsolve import factorize
+from .linsolve import LinearSolver
 from .mass import MassMatrix
 
 
@@ -141,11 +141,14 @@ class MidpointIntegrator:
         modified Newton).  Superlinear instead of linear convergence for the price of a
         few dot products; the memory is dropped at every refresh, after a damped step and
         after ``broyden_memory`` steps.
+    linear_solver : {"auto", "superlu", "pardiso"}, optional
+        Sparse direct solver of the tangent (:class:`~tire_core.linsolve.LinearSolver`;
+        default: ``SHELLTIRE_LINEAR_SOLVER`` or "auto", PARDISO when MKL is installed).
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
                  reuse=True, contraction=0.7, load_factor=None, damping=0.0, predictor="chord",
-                 broyden=True, broyden_memory=10):
+                 broyden=True, broyden_memory=10, linear_solver=None):
         self.model = model
         self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)
         if predictor not in ("chord", "velocity"):
@@ -171,6 +174,7 @@ class MidpointIntegrator:
         self.reuse, self.contraction = bool(reuse), float(contraction)
         self.load_factor = (lambda t: 1.0) if load_factor is None else load_factor
         self._lu = None
+        self.linear = LinearSolver(linear_solver)
         self.size = float(np.ptp(model.X0, axis=0).max())
         self.held_trans = ~free[:, :3]
         self.held_dir = ~free[:, 3]
@@ -267,7 +271,7 @@ class MidpointIntegrator:
                 # the Jacobian is assembled only when it is factorized anew
                 data = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, True)[2]
                 try:
-                    self._lu = factorize(dofs.matrix(data))
+                    self._lu = self.linear.factorize(dofs.matrix(data))
                 except RuntimeError as exc:
                     self._lu = None
                     return None, StepInfo(False, it, nfact, res, f"singular Jacobian at t = {t1:.6g} s ({exc})")
