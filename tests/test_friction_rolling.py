@@ -34,7 +34,7 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(roa
     X1 = X0 + dt * V0 + 1e-4 * rng.normal(size=X0.shape)
     D1, T1 = update_directors(D0, nodal_bases(D0), 0.01 * rng.normal(size=(m.n_nodes, 2)))
     E0 = element_strains(X0, D0, m.conn, m.s0)
-    r5, _, data, _, _, _ = integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, True)
+    r5, _, data, _, _ = integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, True)
     assert con.active_points > 20
     if mu:
         assert np.linalg.norm(con.friction_force) > 0.1 * con.normal_force * mu

@@ -74,7 +74,6 @@ class StepInfo:
     factorizations: int
     residuals: list = field(default_factory=list)
     reason: str = ""
-    strain_energy: float = 0.0
     reaction: np.ndarray = None     # (nn, 6) residual at constrained unknowns: force of the supports on the shell
 
 
@@ -246,7 +245,9 @@ class MidpointIntegrator:
         last_du, step_size = np.inf, 0.0
         refresh = self._lu is None or not self.reuse
         hist = []       # Broyden: the full steps taken since the last factorization
-        r5, r6, _, Wst, scale, noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False)
+        # the round-off size of the residual (noise) is estimated once per step: it hardly
+        # changes within a step, and estimating it costs a fifth of the shell force
+        r5, r6, _, scale, noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
         for it in range(self.max_iter + 1):
@@ -264,12 +265,12 @@ class MidpointIntegrator:
                 W1[self.held_dir] = 0.0
                 new = DynamicState(t1, X1, D1, V1, W1, T1)
                 self._last = (new, V0, W0)
-                return new, StepInfo(True, it, nfact, res, "converged", Wst, r6)
+                return new, StepInfo(True, it, nfact, res, "converged", r6)
             if it == self.max_iter:
                 break
             if refresh:
                 # the Jacobian is assembled only when it is factorized anew
-                data = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, True)[2]
+                data = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, True, noise)[2]
                 try:
                     self._lu = self.linear.factorize(dofs.matrix(data))
                 except RuntimeError as exc:
@@ -306,10 +307,10 @@ class MidpointIntegrator:
             for _ in range(6 if rn > 1e-6 * scale else 1):
                 Xt = X1 + alpha * full[:, :3]
                 Dt, Tt = update_directors(D1, T1, alpha * full[:, 3:])
-                r5t, r6t, _, Wt, scale_t, noise_t = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False)
+                r5t, r6t, _, scale_t, _ = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False, noise)
                 rft = r5t.ravel()[dofs.free_flat]
                 rnt = float(np.linalg.norm(rft))
-                if rnt <= (1.0 - 1e-4 * alpha) * rn or rnt <= 10.0 * noise_t:
+                if rnt <= (1.0 - 1e-4 * alpha) * rn or rnt <= 10.0 * noise:
                     break
                 alpha *= 0.5
             last_du = alpha * max(np.abs(full[:, :3]).max(), self.size * np.abs(full[:, 3:]).max())
@@ -320,14 +321,16 @@ class MidpointIntegrator:
             else:
                 hist = []
             X1, D1, T1 = Xt, Dt, Tt
-            r5, r6, Wst, scale, noise, rf, rn = r5t, r6t, Wt, scale_t, noise_t, rft, rnt
+            r5, r6, scale, rf, rn = r5t, r6t, scale_t, rft, rnt
             step_size = max(np.abs(X1 - X0).max(), self.size * np.abs(D1 - D0).max(), 1e-15 * self.size)
         self._lu = None
         return None, StepInfo(False, self.max_iter, nfact, res,
                               f"no convergence in {self.max_iter} iterations at t = {t1:.6g} s "
                               f"(residual {res[-1]:.3e})")
 
-    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent):
+    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None):
+        """Reduced residual r5, full residual r6, tangent data (if wanted), force scale and
+        the round-off size of the residual (``noise_est`` when given, else estimated)."""
         m, dofs = self.model, self.dofs
         Xm = 0.5 * (X0 + X1)
         Dm = 0.5 * (D0 + D1)
@@ -337,11 +340,13 @@ class MidpointIntegrator:
         data = np.zeros(dofs.nnz) if want_tangent else np.zeros(0)
         pos = dofs.pos if want_tangent else np.zeros((0, 20, 20), np.int64)
         noise = np.zeros(1)
+        want_noise = noise_est is None
         if want_tangent:
-            Wst = assemble_shell(Xm, Dm, Tm, X1, D1, T1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, pos, f6,
-                                 data, True, noise, False)
+            assemble_shell(Xm, Dm, Tm, X1, D1, T1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, pos, f6,
+                           data, True, noise, False)
         else:       # the same force, bit for bit, without the tangent work
-            Wst = shell_force_step(Xm, Dm, X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, f6, noise)
+            shell_force_step(Xm, Dm, X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, f6, noise,
+                             False, want_noise)
         V1 = 2.0 * (X1 - X0) / dt - V0
         W1 = 2.0 * (D1 - D0) / dt - W0
         inertia = self.mass.times((V1 - V0) / dt, (W1 - W0) / dt)
@@ -359,9 +364,11 @@ class MidpointIntegrator:
             _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
         scale = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
         # round-off of the inertia term: the positions enter as differences over dt^2
+        if not want_noise:
+            return r5, r6, data, scale, noise_est
         inertia_noise = 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
                                               + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
-        return r5, r6, data, Wst, scale, float(np.hypot(np.sqrt(noise[0]), inertia_noise))
+        return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), inertia_noise))
 
 
 @njit(cache=True)

@@ -276,7 +276,7 @@ def element_force_tangent(Xe, s0e, Dwe):
 
 
 @njit(cache=True)
-def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise):
+def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True):
     """The force-only path of :func:`assemble_shell` with ``same = False`` (the midpoint
     rule's residual): the same force, energy and round-off size, bit for bit, without
     the tangent work and without forming the strain gradients B (their entries are
@@ -307,7 +307,8 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise):
         Dwe = Dw[e]
         _gather(XR, DR, nodes, Xe)
         _kinematics(Xe, s0e, at, dtv, sh, kv, s)
-        Wtot += _stresses(s, Dwe, S)
+        if want_energy:
+            Wtot += _stresses(s, Dwe, S)
         for k in range(NF):
             s[k] = aa * s[k] + bb * s_prev[e, k]
         _stresses(s, Dwe, S)
@@ -363,6 +364,8 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise):
                     q += S[o + 6] * b6d
                     q += S[o + 7] * b7d
                     fd[I, c] = q
+                    if not want_noise:
+                        continue
                     bk[0] = max(bk[0], abs(b0))
                     bk[1] = max(bk[1], abs(b1))
                     bk[2] = max(bk[2], abs(b2))
@@ -371,11 +374,12 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise):
                     bk[5] = max(bk[5], abs(b5), abs(b5d))
                     bk[6] = max(bk[6], abs(b6), abs(b6d))
                     bk[7] = max(bk[7], abs(b7), abs(b7d))
-            for i in range(N_STRAIN):
-                sa = 0.0
-                for j in range(N_STRAIN):
-                    sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
-                ne2 += sa * bk[i]
+            if want_noise:
+                for i in range(N_STRAIN):
+                    sa = 0.0
+                    for j in range(N_STRAIN):
+                        sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
+                    ne2 += sa * bk[i]
         noise[0] += (2.2e-16 * ne2) ** 2
         for I in range(4):
             n = nodes[I]
