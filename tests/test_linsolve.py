@@ -9,7 +9,7 @@ import pytest
 import scipy.sparse as sp
 
 from tire_core import ModelError
-from tire_core.linsolve import LinearSolver, factorize, pardiso_available, resolve_backend
+from tire_core.linsolve import LinearSolver, factorize, pardiso_available, pardiso_threads, resolve_backend
 from tire_core.rolling import RollingSetup, run
 from tire_core.tire import build_tire
 
@@ -100,6 +100,11 @@ def test_a_bad_backend_is_named(monkeypatch):
     monkeypatch.setenv("SHELLTIRE_LINEAR_SOLVER", "mumps")
     with pytest.raises(ModelError, match=r"SHELLTIRE_LINEAR_SOLVER='mumps' is not one of auto, superlu, pardiso"):
         resolve_backend()
+    monkeypatch.setenv("SHELLTIRE_PARDISO_THREADS", "two")
+    with pytest.raises(ModelError, match=r"SHELLTIRE_PARDISO_THREADS='two' must be a whole number >= 1"):
+        pardiso_threads()
+    monkeypatch.setenv("SHELLTIRE_PARDISO_THREADS", "2")
+    assert pardiso_threads() == 2
     monkeypatch.setenv("SHELLTIRE_LINEAR_SOLVER", "superlu")
     assert LinearSolver().backend == "superlu"
     assert factorize(sp.eye(3, format="csr") * 2.0).solve(np.ones(3)).tolist() == [0.5, 0.5, 0.5]

@@ -98,11 +98,25 @@ def _load_mkl():
         except (OSError, AttributeError):
             lib = None
     if lib is not None:
-        threads = int(os.environ.get("SHELLTIRE_PARDISO_THREADS", "1"))
-        # MKL_DOMAIN_PARDISO = 4: the thread count of PARDISO only, not of other MKL users
-        lib.MKL_Domain_Set_Num_Threads(ctypes.c_int(max(1, threads)), ctypes.c_int(4))
+        try:
+            # MKL_DOMAIN_PARDISO = 4: the thread count of PARDISO only, not of other MKL users
+            lib.MKL_Domain_Set_Num_Threads(ctypes.c_int(pardiso_threads()), ctypes.c_int(4))
+        except AttributeError:      # an MKL without domain threading: PARDISO is not used
+            lib = None
     _MKL.append(lib)
     return lib
+
+
+def pardiso_threads():
+    """PARDISO's thread count: ``SHELLTIRE_PARDISO_THREADS``, default 1."""
+    text = os.environ.get("SHELLTIRE_PARDISO_THREADS", "1")
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ModelError(f"SHELLTIRE_PARDISO_THREADS={text!r} must be a whole number >= 1")
+    return n
 
 
 def pardiso_available():
