@@ -283,7 +283,9 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, w
     products of the kinematic vectors and the shape functions, formed on the fly in the
     same order of summation) and with no allocation per element.
 
-    Arguments as for :func:`assemble_shell`; returns the strain energy at q_R.
+    Arguments as for :func:`assemble_shell`; returns the strain energy at q_R, or 0 with
+    ``want_energy`` False.  With ``want_noise`` False the round-off size is not added to
+    ``noise`` (the Newton loop estimates it once per step).
     """
     dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
     ne = conn.shape[0]

@@ -57,6 +57,10 @@ class Flat(Road):
         return f"Flat(z0={self.params[0]})"
 
 
+#: default rounding length of a cleat's flanks [m]
+CLEAT_EDGE = 0.002
+
+
 class Cleat(Road):
     """A cleat across the road (along y) on flat ground at z0.
 
@@ -71,7 +75,7 @@ class Cleat(Road):
         most H / (2 edge).
     """
 
-    def __init__(self, height=0.010, width=0.020, x=0.0, edge=0.002, z0=0.0):
+    def __init__(self, height=0.010, width=0.020, x=0.0, edge=CLEAT_EDGE, z0=0.0):
         self.kind = CLEAT
         self.params = np.array([_check("height", height), _check("width", width, True), _check("x", x),
                                 _check("edge", edge, True), _check("z0", z0)])

@@ -17,7 +17,7 @@ from .experiments import DEFAULT_PENALTY, inflate, lowest_point, press
 from .loads import Loads
 from .pressure import Pressure
 from .rim import RimMotion, rim_load
-from .road import Cleat, Flat
+from .road import CLEAT_EDGE, Cleat, Flat
 
 #: default friction coefficient, dry asphalt (Pacejka 2012, ch. 1: 0.8-1.2)
 DEFAULT_FRICTION = 1.0
@@ -164,7 +164,7 @@ def free_rolling_slip(tire, speed, pressure=2.5e5, deflection=0.02, window=0.01,
     return float(trial[0] - My[0] * (trial[1] - trial[0]) / (My[1] - My[0]))
 
 
-def cleat_clearance(setup, height=0.010, width=0.020, edge=0.002):
+def cleat_clearance(setup, height=0.010, width=0.020, edge=CLEAT_EDGE):
     """Smallest distance ahead of the axle [m] at which a cleat (centre) clears the tire
     of ``setup`` in its static state: the front-most node of the outer surface lower
     than ``height`` above the ground, plus one element length around (the surface
@@ -191,11 +191,10 @@ def cleat_setup(tire, speed, pressure=2.5e5, deflection=0.02, cleat_x=None, heig
     (``cleat_x`` below :func:`cleat_clearance`): the run would start with the cleat
     inside the tread, an impact that is not the test's."""
     s = RollingSetup(tire, pressure, deflection, None, speed, **kw)
-    edge = 0.002                        # Cleat's default rounding of the flanks [m]
-    clear = cleat_clearance(s, height, width, edge)
+    clear = cleat_clearance(s, height, width)
     if cleat_x is None:
         cleat_x = clear + float(approach)
-    cleat = Cleat(height, width, x=cleat_x, edge=edge, z0=s.ground)
+    cleat = Cleat(height, width, x=cleat_x, z0=s.ground)
     if cleat_x < clear:
         raise ModelError(f"cleat_x = {cleat_x!r} m puts the cleat into the pressed tire; it must be at least "
                          f"{clear:.4f} m ahead of the axle for this tire and deflection")
