@@ -179,9 +179,11 @@ def test_internal_force_is_reduced_consistently(rng):
 
 
 @pytest.mark.parametrize("model", _models(), ids=["cylinder-orthotropic", "sphere", "distorted-plate"])
-def test_force_only_step_kernel_matches_assemble_shell_bitwise(model, rng):
+def test_force_only_step_kernel_matches_assemble_shell(model, rng):
     """shell_force_step, the midpoint residual's force-only path, gives assemble_shell's
-    force, energy and round-off size bit for bit (with and without damping)."""
+    energy and round-off size bit for bit and its force to within that round-off size (it
+    sums in another order), with and without damping; the section stiffness it relies
+    on has no membrane-bending-shear coupling."""
     from tire_core.element import assemble_shell, shell_force_step
     X0, D0, _ = random_state(model, rng)
     X1, D1, T1 = random_state(model, rng, rigid=False)
@@ -194,4 +196,12 @@ def test_force_only_step_kernel_matches_assemble_shell_bitwise(model, rng):
                              np.zeros((0, 20, 20), np.int64), f_a, np.zeros(0), False, n_a, False)
         f_b, n_b = np.zeros((model.n_nodes, 6)), np.zeros(1)
         W_b = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_b, n_b)
-        assert np.array_equal(f_a, f_b) and np.array_equal(n_a, n_b) and W_a == W_b
+        assert np.array_equal(n_a, n_b) and W_a == W_b
+        diff = float(np.linalg.norm(f_a - f_b))
+        assert 0.0 < np.sqrt(n_a[0]) and diff <= np.sqrt(n_a[0]), \
+            f"force differs by {diff:.3e}, round-off size {np.sqrt(n_a[0]):.3e}"
+        assert diff <= 1e-13 * np.linalg.norm(f_a)
+    blocks = np.zeros((8, 8), bool)
+    for lo, hi in ((0, 3), (3, 6), (6, 8)):
+        blocks[lo:hi, lo:hi] = True
+    assert np.all(model.Dw[:, :, ~blocks] == 0.0)

@@ -276,12 +276,107 @@ def element_force_tangent(Xe, s0e, Dwe):
 
 
 @njit(cache=True)
+def _kin_vectors(Xe, at, dtv, kv):
+    """The kinematic vectors of :func:`_kinematics` without the strains (same arithmetic)."""
+    dN, tyN, tydN = _DN, _TYN, _TYDN
+    for t in range(4):
+        for c in range(3):
+            acc_a = 0.0
+            acc_d = 0.0
+            for I in range(4):
+                acc_a += tydN[t, I] * Xe[I, c]
+                acc_d += tyN[t, I] * Xe[4 + I, c]
+            at[t, c] = acc_a
+            dtv[t, c] = acc_d
+    for g in range(N_GP):
+        for c in range(3):
+            x1 = 0.0
+            x2 = 0.0
+            y1 = 0.0
+            y2 = 0.0
+            for I in range(4):
+                x1 += dN[g, 0, I] * Xe[I, c]
+                x2 += dN[g, 1, I] * Xe[I, c]
+                y1 += dN[g, 0, I] * Xe[4 + I, c]
+                y2 += dN[g, 1, I] * Xe[4 + I, c]
+            kv[g, 0, c] = x1
+            kv[g, 1, c] = x2
+            kv[g, 2, c] = y1
+            kv[g, 3, c] = y2
+
+
+@njit(cache=True)
+def _stresses_blocks(s, Dwe, S):
+    """:func:`_stresses` for a section stiffness without coupling between the membrane
+    (strains 0-2), bending (3-5) and shear (6-7) blocks, as :func:`reference_data` builds
+    it: the same values bit for bit (the skipped products are exact zeros), a third of
+    the work.  Returns the energy."""
+    W = 0.0
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        for i in range(N_STRAIN):
+            lo = 0 if i < 3 else (3 if i < 6 else 6)
+            hi = 3 if i < 3 else (6 if i < 6 else 8)
+            acc = 0.0
+            for j in range(lo, hi):
+                acc += Dwe[g, i, j] * s[o + j]
+            S[o + i] = acc
+            W += 0.5 * acc * s[o + i]
+    return W
+
+
+@njit(cache=True)
+def _force_noise(kv, at, dtv, s, s0e, Dwe):
+    """The round-off size term of one element, ``sum_k |D| |1/2 X.C_k X| |B_k|`` with
+    |B_k| the largest entry of the strain gradient (see :func:`assemble_shell`)."""
+    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
+    bk = np.empty(N_STRAIN)
+    ne2 = 0.0
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        a1 = kv[g, 0]
+        a2 = kv[g, 1]
+        d1 = kv[g, 2]
+        d2 = kv[g, 3]
+        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+        for i in range(N_STRAIN):
+            bk[i] = 0.0
+        for I in range(4):
+            u1 = dN[g, 0, I]
+            u2 = dN[g, 1, I]
+            for c in range(3):
+                bk[0] = max(bk[0], abs(u1 * a1[c]))
+                bk[1] = max(bk[1], abs(u2 * a2[c]))
+                bk[2] = max(bk[2], abs(u1 * a2[c] + u2 * a1[c]))
+                bk[3] = max(bk[3], abs(u1 * d1[c]), abs(u1 * a1[c]))
+                bk[4] = max(bk[4], abs(u2 * d2[c]), abs(u2 * a2[c]))
+                bk[5] = max(bk[5], abs(u1 * d2[c] + u2 * d1[c]), abs(u2 * a1[c] + u1 * a2[c]))
+                bk[6] = max(bk[6], abs(wA * tydN[0, I] * dtv[0, c] + wC * tydN[1, I] * dtv[1, c]),
+                            abs(wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]))
+                bk[7] = max(bk[7], abs(wD * tydN[2, I] * dtv[2, c] + wB * tydN[3, I] * dtv[3, c]),
+                            abs(wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]))
+        for i in range(N_STRAIN):
+            sa = 0.0
+            for j in range(N_STRAIN):
+                sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
+            ne2 += sa * bk[i]
+    return ne2
+
+
+@njit(cache=True)
 def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True):
     """The force-only path of :func:`assemble_shell` with ``same = False`` (the midpoint
-    rule's residual): the same force, energy and round-off size, bit for bit, without
-    the tangent work and without forming the strain gradients B (their entries are
-    products of the kinematic vectors and the shape functions, formed on the fly in the
-    same order of summation) and with no allocation per element.
+    rule's residual): the same force to round-off, and the same energy and round-off
+    size bit for bit, without the tangent work and with no allocation per element.
+
+    The strain gradients B are never formed.  Their entries are shape-function values
+    times the kinematic vectors (a_1, a_2, d_,1, d_,2 at each Gauss point, a and d at the
+    tying points), so ``f = sum_k S_k B_k`` is gathered per Gauss point into four stress
+    vectors, e.g. ``P_1 = S_11 a_1 + S_12 a_2 + M_11 d_,1 + M_12 d_,2`` for the phi slots
+    along dN/dxi_1, and the tying-point shear into four scalars, before the shape
+    functions spread them to the nodes: a quarter of the multiplications of ``S_k B_k``.
+    The section stiffness Dw must have no coupling between its membrane, bending and
+    shear blocks (as :func:`reference_data` builds it).
 
     Arguments as for :func:`assemble_shell`; returns the strain energy at q_R, or 0 with
     ``want_energy`` False.  With ``want_noise`` False the round-off size is not added to
@@ -291,15 +386,12 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, w
     ne = conn.shape[0]
     Xe = np.empty((8, 3))
     s = np.empty(NF)
-    sL = np.empty(NF)
     S = np.empty(NF)
     at = np.empty((4, 3))
     dtv = np.empty((4, 3))
     sh = np.empty(4)
     kv = np.empty((N_GP, 4, 3))
-    fp = np.empty((4, 3))
-    fd = np.empty((4, 3))
-    bk = np.empty(N_STRAIN)
+    P = np.empty((N_GP, 4, 3))      # per Gauss point: P_1, P_2 (phi slots), Q_1, Q_2 (d slots)
     aa = a + visc
     bb = 1.0 - a - visc
     Wtot = 0.0
@@ -310,84 +402,49 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, w
         _gather(XR, DR, nodes, Xe)
         _kinematics(Xe, s0e, at, dtv, sh, kv, s)
         if want_energy:
-            Wtot += _stresses(s, Dwe, S)
+            Wtot += _stresses_blocks(s, Dwe, S)
         for k in range(NF):
             s[k] = aa * s[k] + bb * s_prev[e, k]
-        _stresses(s, Dwe, S)
+        _stresses_blocks(s, Dwe, S)
         _gather(XL, DL, nodes, Xe)
-        _kinematics(Xe, s0e, at, dtv, sh, kv, sL)
-        for I in range(4):
-            for c in range(3):
-                fp[I, c] = 0.0
-                fd[I, c] = 0.0
-        ne2 = 0.0
+        _kin_vectors(Xe, at, dtv, kv)
+        if want_noise:
+            noise[0] += (2.2e-16 * _force_noise(kv, at, dtv, s, s0e, Dwe)) ** 2
+        sA = 0.0
+        sC = 0.0
+        sD = 0.0
+        sB = 0.0
         for g in range(N_GP):
             o = N_STRAIN * g
-            a1 = kv[g, 0]
-            a2 = kv[g, 1]
-            d1 = kv[g, 2]
-            d2 = kv[g, 3]
-            wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
-            for i in range(N_STRAIN):
-                bk[i] = 0.0
-            for I in range(4):
-                u1 = dN[g, 0, I]
-                u2 = dN[g, 1, I]
-                for c in range(3):
-                    b0 = u1 * a1[c]
-                    b1 = u2 * a2[c]
-                    b2 = u1 * a2[c] + u2 * a1[c]
-                    b3 = u1 * d1[c]
-                    b3d = u1 * a1[c]
-                    b4 = u2 * d2[c]
-                    b4d = u2 * a2[c]
-                    b5 = u1 * d2[c] + u2 * d1[c]
-                    b5d = u2 * a1[c] + u1 * a2[c]
-                    b6 = wA * tydN[0, I] * dtv[0, c] + wC * tydN[1, I] * dtv[1, c]
-                    b6d = wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]
-                    b7 = wD * tydN[2, I] * dtv[2, c] + wB * tydN[3, I] * dtv[3, c]
-                    b7d = wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]
-                    # in the order of assemble_shell: k ascending, phi then d slots
-                    p = fp[I, c]
-                    p += S[o] * b0
-                    p += S[o + 1] * b1
-                    p += S[o + 2] * b2
-                    p += S[o + 3] * b3
-                    p += S[o + 4] * b4
-                    p += S[o + 5] * b5
-                    p += S[o + 6] * b6
-                    p += S[o + 7] * b7
-                    fp[I, c] = p
-                    q = fd[I, c]
-                    # (the membrane strains do not depend on the directors)
-                    q += S[o + 3] * b3d
-                    q += S[o + 4] * b4d
-                    q += S[o + 5] * b5d
-                    q += S[o + 6] * b6d
-                    q += S[o + 7] * b7d
-                    fd[I, c] = q
-                    if not want_noise:
-                        continue
-                    bk[0] = max(bk[0], abs(b0))
-                    bk[1] = max(bk[1], abs(b1))
-                    bk[2] = max(bk[2], abs(b2))
-                    bk[3] = max(bk[3], abs(b3), abs(b3d))
-                    bk[4] = max(bk[4], abs(b4), abs(b4d))
-                    bk[5] = max(bk[5], abs(b5), abs(b5d))
-                    bk[6] = max(bk[6], abs(b6), abs(b6d))
-                    bk[7] = max(bk[7], abs(b7), abs(b7d))
-            if want_noise:
-                for i in range(N_STRAIN):
-                    sa = 0.0
-                    for j in range(N_STRAIN):
-                        sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
-                    ne2 += sa * bk[i]
-        noise[0] += (2.2e-16 * ne2) ** 2
+            n11, n22, n12 = S[o], S[o + 1], S[o + 2]
+            m11, m22, m12 = S[o + 3], S[o + 4], S[o + 5]
+            for c in range(3):
+                a1 = kv[g, 0, c]
+                a2 = kv[g, 1, c]
+                d1 = kv[g, 2, c]
+                d2 = kv[g, 3, c]
+                P[g, 0, c] = n11 * a1 + n12 * a2 + m11 * d1 + m12 * d2
+                P[g, 1, c] = n22 * a2 + n12 * a1 + m22 * d2 + m12 * d1
+                P[g, 2, c] = m11 * a1 + m12 * a2
+                P[g, 3, c] = m22 * a2 + m12 * a1
+            sA += tyw[g, 0] * S[o + 6]
+            sC += tyw[g, 1] * S[o + 6]
+            sD += tyw[g, 2] * S[o + 7]
+            sB += tyw[g, 3] * S[o + 7]
         for I in range(4):
             n = nodes[I]
+            tA, tC, tD, tB = sA * tydN[0, I], sC * tydN[1, I], sD * tydN[2, I], sB * tydN[3, I]
+            uA, uC, uD, uB = sA * tyN[0, I], sC * tyN[1, I], sD * tyN[2, I], sB * tyN[3, I]
             for c in range(3):
-                f6[n, c] += fp[I, c]
-                f6[n, 3 + c] += fd[I, c]
+                fp = tA * dtv[0, c] + tC * dtv[1, c] + tD * dtv[2, c] + tB * dtv[3, c]
+                fd = uA * at[0, c] + uC * at[1, c] + uD * at[2, c] + uB * at[3, c]
+                for g in range(N_GP):
+                    u1 = dN[g, 0, I]
+                    u2 = dN[g, 1, I]
+                    fp += u1 * P[g, 0, c] + u2 * P[g, 1, c]
+                    fd += u1 * P[g, 2, c] + u2 * P[g, 3, c]
+                f6[n, c] += fp
+                f6[n, 3 + c] += fd
     return Wtot
 
 
