@@ -173,26 +173,81 @@ class Pressure:
         exactly, and keeps the zero resultant and zero moment about the midpoint that the
         pressure on a closed surface has, so that linear and angular momentum are kept too.
         """
-        Xm = 0.5 * (X0 + X1)
-        f6 = self.force(model, Xm, 0.5 * (D0 + D1), lam)
         p = self._p(lam)
+        f6 = np.zeros((model.n_nodes, 6))
         if p == 0.0:
             return f6
-        V1, V0 = self.volume(X1), self.volume(X0)
-        Dx = X1 - X0
-        work = f6[:, :3] * Dx
-        miss = p * (V1 - V0) - float(np.sum(work))
+        # one pass: the force at the midpoint and the volumes at both ends
+        V0, V1, work, work_abs = _pressure_step(X0, X1, self._surface, p, _GN, _GD1, _GD2, f6)
+        miss = p * (V1 - V0) - work
         # below the round-off of p (V1 - V0) and of f . Delta the miss is noise, and
         # dividing it by |Delta|^2 would amplify it without bound as Delta -> 0
         eps = np.finfo(float).eps
-        if abs(miss) <= 8.0 * eps * (abs(p) * (abs(V1) + abs(V0)) + float(np.abs(work).sum())):
+        if abs(miss) <= 8.0 * eps * (abs(p) * (abs(V1) + abs(V0)) + work_abs):
             return f6
         # rigid motions at the midpoint: 3 translations, 3 rotations about the centroid.
         # About the centroid the two sets are orthogonal, so the projection is the mean
         # translation plus the rotation omega x r with J omega = sum r x d (J the
         # point-inertia tensor of the nodes)
-        _add_nonrigid_correction(Xm, Dx, self._nodes, miss, f6)
+        _add_nonrigid_correction(0.5 * (X0 + X1), X1 - X0, self._nodes, miss, f6)
         return f6
+
+
+@njit(cache=True)
+def _pressure_step(X0, X1, quads, p, GN, GD1, GD2, f6):
+    """Pressure p on ``quads`` at the midpoint of X0 and X1, added to f6; returns the
+    enclosed volumes V(X0), V(X1) (as :func:`enclosed_volume`), the work of the force on
+    X1 - X0 and the sum of its absolute terms."""
+    V0 = 0.0
+    V1 = 0.0
+    for e in range(quads.shape[0]):
+        i0, i1, i2, i3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
+        for g in range(4):
+            N0, N1, N2, N3 = GN[g, 0], GN[g, 1], GN[g, 2], GN[g, 3]
+            P0, P1, P2, P3 = GD1[g, 0], GD1[g, 1], GD1[g, 2], GD1[g, 3]
+            Q0, Q1, Q2, Q3 = GD2[g, 0], GD2[g, 1], GD2[g, 2], GD2[g, 3]
+            for which in range(2):
+                X = X0 if which == 0 else X1
+                x0 = N0 * X[i0, 0] + N1 * X[i1, 0] + N2 * X[i2, 0] + N3 * X[i3, 0]
+                x1 = N0 * X[i0, 1] + N1 * X[i1, 1] + N2 * X[i2, 1] + N3 * X[i3, 1]
+                x2 = N0 * X[i0, 2] + N1 * X[i1, 2] + N2 * X[i2, 2] + N3 * X[i3, 2]
+                a0 = P0 * X[i0, 0] + P1 * X[i1, 0] + P2 * X[i2, 0] + P3 * X[i3, 0]
+                a1 = P0 * X[i0, 1] + P1 * X[i1, 1] + P2 * X[i2, 1] + P3 * X[i3, 1]
+                a2 = P0 * X[i0, 2] + P1 * X[i1, 2] + P2 * X[i2, 2] + P3 * X[i3, 2]
+                b0 = Q0 * X[i0, 0] + Q1 * X[i1, 0] + Q2 * X[i2, 0] + Q3 * X[i3, 0]
+                b1 = Q0 * X[i0, 1] + Q1 * X[i1, 1] + Q2 * X[i2, 1] + Q3 * X[i3, 1]
+                b2 = Q0 * X[i0, 2] + Q1 * X[i1, 2] + Q2 * X[i2, 2] + Q3 * X[i3, 2]
+                v = x0 * (a1 * b2 - a2 * b1) + x1 * (a2 * b0 - a0 * b2) + x2 * (a0 * b1 - a1 * b0)
+                if which == 0:
+                    V0 += v
+                    m0, m1, m2, k0, k1, k2 = a0, a1, a2, b0, b1, b2
+                else:
+                    V1 += v
+                    m0, m1, m2 = 0.5 * (m0 + a0), 0.5 * (m1 + a1), 0.5 * (m2 + a2)
+                    k0, k1, k2 = 0.5 * (k0 + b0), 0.5 * (k1 + b1), 0.5 * (k2 + b2)
+            n0 = p * (m1 * k2 - m2 * k1)
+            n1 = p * (m2 * k0 - m0 * k2)
+            n2 = p * (m0 * k1 - m1 * k0)
+            f6[i0, 0] += N0 * n0
+            f6[i0, 1] += N0 * n1
+            f6[i0, 2] += N0 * n2
+            f6[i1, 0] += N1 * n0
+            f6[i1, 1] += N1 * n1
+            f6[i1, 2] += N1 * n2
+            f6[i2, 0] += N2 * n0
+            f6[i2, 1] += N2 * n1
+            f6[i2, 2] += N2 * n2
+            f6[i3, 0] += N3 * n0
+            f6[i3, 1] += N3 * n1
+            f6[i3, 2] += N3 * n2
+    work = 0.0
+    work_abs = 0.0
+    for n in range(X0.shape[0]):
+        for c in range(3):
+            t = f6[n, c] * (X1[n, c] - X0[n, c])
+            work += t
+            work_abs += abs(t)
+    return V0 / 3.0, V1 / 3.0, work, work_abs
 
 
 @njit(cache=True)
