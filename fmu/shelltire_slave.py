@@ -72,14 +72,14 @@ class ShellTire(Fmi2Slave):
                     "road.x": 1.0, "road.edge": 0.002, "road.amplitude": 0.01, "road.wavelength": 1.0,
                     "road.phase": 0.0, "road.file": "",
                     "friction": None, "damping": None, "contact.penalty": None, "contact.points_per_edge": None,
-                    "solver.dt": None, "solver.rtol": 1e-4, "solver.max_iterations": 20,
+                    "solver.dt": None, "solver.rtol": None, "solver.max_iterations": 20,
                     "solver.max_halvings": 4, "gravity": None, "init.vertical_load": 0.0}
         from tire_core import force_element as fe
         from tire_core.experiments import DEFAULT_PENALTY
-        from tire_core.rolling import DEFAULT_DAMPING, DEFAULT_FRICTION
+        from tire_core.rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, DEFAULT_RTOL
         self.par.update({"friction": DEFAULT_FRICTION, "damping": DEFAULT_DAMPING, "contact.penalty": DEFAULT_PENALTY,
                          "contact.points_per_edge": fe.DEFAULT_DYNAMIC_CONTACT_POINTS, "solver.dt": fe.DEFAULT_STEP,
-                         "gravity": fe.STANDARD_GRAVITY})
+                         "solver.rtol": DEFAULT_RTOL, "gravity": fe.STANDARD_GRAVITY})
         P = self._param
         P(Real, "inflation_pressure", "inflation pressure, gauge [Pa]")
         P(String, "tire.definition", "tire definition TOML file; empty = the bundled 225/45 R17 [-]")

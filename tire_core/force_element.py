@@ -41,7 +41,7 @@ from .mass import MassMatrix
 from .pressure import Pressure
 from .rim import RimMotion, rim_load
 from .road import Flat, make_road
-from .rolling import DEFAULT_DAMPING, DEFAULT_FRICTION
+from .rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, DEFAULT_RTOL
 from .rotation import quat_to_matrix
 from .constraints import Constraints
 from .static import State, solve_static
@@ -98,12 +98,9 @@ class TireForceElement:
         Friction regularisation velocity [m/s].
     rtol : float
         Newton tolerance of the time steps, relative to the largest of the inertia,
-        internal and external force norms (about 6.6 kN for the default tire at 2.5 bar,
-        so 1e-4 leaves a force imbalance of 0.66 N over all unknowns).  Default 1e-4: in
-        the 20 km/h cleat run (96 x 20, dt = 1e-4 s, 50 ms over the cleat) it moves the
-        rim force by at most 0.15 N against 1e-6, in 3.0 instead of 5.8 Newton iterations
-        per step; the time-step error of that run is 0.18 % of the force range, the mesh
-        error several per cent (bench/study_cleat.py).
+        internal and external force norms (default ``rolling.DEFAULT_RTOL`` = 1e-3, where
+        it is justified: in the cleat run it moves the rim force by under half the
+        time-step error).
     max_iter : int
         Newton iterations allowed per substep.
     max_halvings : int
@@ -112,7 +109,7 @@ class TireForceElement:
 
     def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
                  penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
-                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=1e-4, max_iter=20, max_halvings=4):
+                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=DEFAULT_RTOL, max_iter=20, max_halvings=4):
         for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
                             ("gravity", gravity, 0.0)):
             if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):

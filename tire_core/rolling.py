@@ -25,6 +25,13 @@ DEFAULT_FRICTION = 1.0
 #: 0.1-0.2; beta = 1.5e-4 s gives a damping ratio beta*omega/2 of 0.05 at 100 Hz, the range
 #: of the tire's first belt modes, so the ringing after a cleat decays in a few periods.
 DEFAULT_DAMPING = 1.5e-4
+#: default Newton tolerance of rolling and co-simulation steps, relative to the force scale
+#: (about 6.6 kN for the default tire at 2.5 bar, so 1e-3 leaves 6.6 N of imbalance over
+#: all unknowns).  In the 20 km/h cleat run (96 x 20, dt = 1e-4 s, bench/study_cleat.py)
+#: it moves the Fx and Fz histories by 0.08 % and 0.07 % of their range against 1e-6,
+#: under half the time-step error of that run (0.18 %, 0.17 %), with no growth over
+#: 150 ms (at most 6 N, 1.6 N m), in 1.5 instead of 5.8 Newton iterations per step.
+DEFAULT_RTOL = 1e-3
 
 
 @dataclass
@@ -66,13 +73,13 @@ class RollingSetup:
         effective rolling radius R_e = R_0 - deflection/3 (a common approximation for
         radial tires).  slip < 0 brakes, > 0 drives.
     rtol : float
-        Newton tolerance of the time steps, relative to the force scale (see
-        :class:`~tire_core.force_element.TireForceElement`; default 1e-4).
+        Newton tolerance of the time steps, relative to the force scale (default
+        ``DEFAULT_RTOL`` = 1e-3).
     """
 
     def __init__(self, tire, pressure=2.5e5, deflection=0.02, road=None, speed=5.0, slip=0.0,
                  friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY, points=3,
-                 v_reg=0.05, rtol=1e-4):
+                 v_reg=0.05, rtol=DEFAULT_RTOL):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
         m = tire.model
