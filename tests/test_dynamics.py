@@ -60,6 +60,19 @@ def test_free_flight_conserves_energy_and_momenta(free_flight):
     assert np.linalg.norm(end.X.mean(axis=0) - st.X.mean(axis=0)) > 0.2
 
 
+def test_step_reuses_the_end_strains_of_the_step_it_continues(free_flight):
+    """A step that continues the last one starts from that step's end strains, kept from
+    its last residual: they must be the strains of the returned state, bit for bit (else
+    the energy of the next step would be measured from another configuration)."""
+    from tire_core.element import element_strains
+    integ, _, end, *_ = free_flight
+    m = integ.model
+    new, info = integ.step(end, 1e-4)
+    assert info.converged
+    assert integ._last[0] is new
+    assert np.array_equal(integ._last[3], element_strains(new.X, new.D, m.conn, m.s0))
+
+
 def _cantilever_release(damping=None):
     """Steel strip L = 1, b = 0.1, h = 0.01, clamped, at rest in its static shape under a
     1 mm tip deflection; returns (integrator, state, f1 closed form, tip nodes, dt)."""

@@ -237,7 +237,12 @@ class MidpointIntegrator:
             X1[nodes] = Xp
             D1[nodes] = Dp
             T1[nodes] = nodal_bases(Dp)
-        E0 = element_strains(X0, D0, m.conn, m.s0)
+        # strains at the start: those of the last step's end when this step continues it
+        if self._last is not None and self._last[0] is state:
+            E0 = self._last[3]
+        else:
+            E0 = element_strains(X0, D0, m.conn, m.s0)
+        E1 = np.empty_like(E0)      # strains at the iterate, written by each residual
         lam = self.load_factor(state.t + 0.5 * dt)
         res = []
         nfact = 0
@@ -245,13 +250,19 @@ class MidpointIntegrator:
         last_du, step_size = np.inf, 0.0
         refresh = self._lu is None or not self.reuse
         hist = []       # Broyden: the full steps taken since the last factorization
-        # the round-off size of the residual (noise) is estimated once per step: it hardly
-        # changes within a step, and estimating it costs a fifth of the shell force
-        r5, r6, _, scale, noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False)
+        # the round-off size of the residual (noise) is estimated once per step, and only
+        # when the residual comes near it (below 1e-6 of the force scale, where the
+        # convergence test and the line search first look at it): it hardly changes within
+        # a step, and estimating it costs as much as the shell force
+        noise, have_noise = 0.0, False
+        r5, r6, _, scale, _ = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, noise, E1)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
         for it in range(self.max_iter + 1):
             res.append(rn)
+            if not have_noise and rn <= 1e-6 * scale:
+                noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, None, E1)[4]
+                have_noise = True
             if not np.isfinite(rn):
                 self._lu = None
                 return None, StepInfo(False, it, nfact, res, f"residual not finite at iteration {it} (t = {t1:.6g} s)")
@@ -264,7 +275,7 @@ class MidpointIntegrator:
                 V1[self.held_trans] = 0.0
                 W1[self.held_dir] = 0.0
                 new = DynamicState(t1, X1, D1, V1, W1, T1)
-                self._last = (new, V0, W0)
+                self._last = (new, V0, W0, E1)
                 return new, StepInfo(True, it, nfact, res, "converged", r6)
             if it == self.max_iter:
                 break
@@ -307,7 +318,7 @@ class MidpointIntegrator:
             for _ in range(6 if rn > 1e-6 * scale else 1):
                 Xt = X1 + alpha * full[:, :3]
                 Dt, Tt = update_directors(D1, T1, alpha * full[:, 3:])
-                r5t, r6t, _, scale_t, _ = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False, noise)
+                r5t, r6t, _, scale_t, _ = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False, noise, E1)
                 rft = r5t.ravel()[dofs.free_flat]
                 rnt = float(np.linalg.norm(rft))
                 if rnt <= (1.0 - 1e-4 * alpha) * rn or rnt <= 10.0 * noise:
@@ -328,9 +339,10 @@ class MidpointIntegrator:
                               f"no convergence in {self.max_iter} iterations at t = {t1:.6g} s "
                               f"(residual {res[-1]:.3e})")
 
-    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None):
+    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None, E1=None):
         """Reduced residual r5, full residual r6, tangent data (if wanted), force scale and
-        the round-off size of the residual (``noise_est`` when given, else estimated)."""
+        the round-off size of the residual (``noise_est`` when given, else estimated).
+        ``E1`` (ne, NF), if given, receives the strains at (X1, D1) (force path only)."""
         m, dofs = self.model, self.dofs
         Xm = 0.5 * (X0 + X1)
         Dm = 0.5 * (D0 + D1)
@@ -344,9 +356,9 @@ class MidpointIntegrator:
         if want_tangent:
             assemble_shell(Xm, Dm, Tm, X1, D1, T1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, pos, f6,
                            data, True, noise, False)
-        else:       # the same force, bit for bit, without the tangent work
+        else:       # the same force, to round-off, without the tangent work
             shell_force_step(Xm, Dm, X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, f6, noise,
-                             False, want_noise)
+                             False, want_noise, np.zeros((0, 0)) if E1 is None else E1)
         V1 = 2.0 * (X1 - X0) / dt - V0
         W1 = 2.0 * (D1 - D0) / dt - W0
         inertia = self.mass.times((V1 - V0) / dt, (W1 - W0) / dt)

@@ -364,7 +364,8 @@ def _force_noise(kv, at, dtv, s, s0e, Dwe):
 
 
 @njit(cache=True)
-def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True):
+def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True,
+                     s_out=np.zeros((0, 0))):
     """The force-only path of :func:`assemble_shell` with ``same = False`` (the midpoint
     rule's residual): the same force to round-off, and the same energy and round-off
     size bit for bit, without the tangent work and with no allocation per element.
@@ -380,10 +381,12 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, w
 
     Arguments as for :func:`assemble_shell`; returns the strain energy at q_R, or 0 with
     ``want_energy`` False.  With ``want_noise`` False the round-off size is not added to
-    ``noise`` (the Newton loop estimates it once per step).
+    ``noise`` (the Newton loop estimates it once per step).  ``s_out`` (ne, NF), if not
+    empty, receives the strains at q_R (those of :func:`element_strains`, bit for bit).
     """
     dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
     ne = conn.shape[0]
+    keep = s_out.shape[0] == ne
     Xe = np.empty((8, 3))
     s = np.empty(NF)
     S = np.empty(NF)
@@ -401,6 +404,9 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, w
         Dwe = Dw[e]
         _gather(XR, DR, nodes, Xe)
         _kinematics(Xe, s0e, at, dtv, sh, kv, s)
+        if keep:
+            for k in range(NF):
+                s_out[e, k] = s[k]
         if want_energy:
             Wtot += _stresses_blocks(s, Dwe, S)
         for k in range(NF):
