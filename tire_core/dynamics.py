@@ -251,16 +251,16 @@ class MidpointIntegrator:
         refresh = self._lu is None or not self.reuse
         hist = []       # Broyden: the full steps taken since the last factorization
         # the round-off size of the residual (noise) is estimated once per step, and only
-        # when the residual comes near it (below 1e-6 of the force scale, where the
-        # convergence test and the line search first look at it): it hardly changes within
-        # a step, and estimating it costs as much as the shell force
+        # when the residual may have come down to it: below 1e-6 of the force scale, or
+        # when an iteration did not halve it (a stalling iteration).  It hardly changes
+        # within a step, and estimating it costs as much as the shell force
         noise, have_noise = 0.0, False
         r5, r6, _, scale, _ = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, noise, E1)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
         for it in range(self.max_iter + 1):
             res.append(rn)
-            if not have_noise and rn <= 1e-6 * scale:
+            if not have_noise and (rn <= 1e-6 * scale or (it > 0 and rn > 0.5 * res[-2])):
                 noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, None, E1)[4]
                 have_noise = True
             if not np.isfinite(rn):
@@ -311,9 +311,11 @@ class MidpointIntegrator:
             full = np.zeros(m.n_nodes * 5)
             full[dofs.free_flat] = du
             full = full.reshape(-1, 5)
-            # backtracking line search on the residual norm: the regularised friction law
-            # saturates, and a full Newton step can overshoot it
+            # backtracking line search on the residual norm (fresh factorizations only): the
+            # regularised friction law saturates, and a full Newton step can overshoot it
             alpha = 1.0
+            stale = not refresh and rn > 1e-6 * scale     # (near round-off: see below)
+            rejected = False
             # (near convergence the residual is dominated by round-off: take the full step)
             for _ in range(6 if rn > 1e-6 * scale else 1):
                 Xt = X1 + alpha * full[:, :3]
@@ -323,7 +325,16 @@ class MidpointIntegrator:
                 rnt = float(np.linalg.norm(rft))
                 if rnt <= (1.0 - 1e-4 * alpha) * rn or rnt <= 10.0 * noise:
                     break
+                if stale:
+                    # a reused factorization's step that does not descend: refactorize at
+                    # the iterate and take a fresh Newton step instead of damping this one
+                    rejected = True
+                    break
                 alpha *= 0.5
+            if rejected:
+                refresh = True
+                hist = []
+                continue
             last_du = alpha * max(np.abs(full[:, :3]).max(), self.size * np.abs(full[:, 3:]).max())
             # refresh the factorization when the iteration does not contract fast
             refresh = not self.reuse or alpha < 1.0 or rnt > self.contraction * rn
