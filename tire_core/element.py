@@ -82,9 +82,11 @@ _DN, _TYN, _TYDN, _TYW = _direct_constants()
 
 
 @njit(cache=True)
-def _kin_vectors(Xe, at, dtv, kv):
-    """The kinematic vectors of :func:`_kinematics` (at, dtv, kv), without the strains."""
-    dN, tyN, tydN = _DN, _TYN, _TYDN
+def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
+    """The kinematic vectors of an element into scratch arrays, and its strains s (NF,):
+    tying-point vectors at = sum dN_t phi, dtv = sum N_t d (4, 3) and their products
+    sh (4,), and per Gauss point kv (N_GP, 4, 3) = a_1, a_2, d_,1, d_,2."""
+    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
     for t in range(4):
         for c in range(3):
             acc_a = 0.0
@@ -94,7 +96,10 @@ def _kin_vectors(Xe, at, dtv, kv):
                 acc_d += tyN[t, I] * Xe[4 + I, c]
             at[t, c] = acc_a
             dtv[t, c] = acc_d
+    for t in range(4):
+        sh[t] = at[t, 0] * dtv[t, 0] + at[t, 1] * dtv[t, 1] + at[t, 2] * dtv[t, 2]
     for g in range(N_GP):
+        o = N_STRAIN * g
         for c in range(3):
             x1 = 0.0
             x2 = 0.0
@@ -109,19 +114,6 @@ def _kin_vectors(Xe, at, dtv, kv):
             kv[g, 1, c] = x2
             kv[g, 2, c] = y1
             kv[g, 3, c] = y2
-
-
-@njit(cache=True)
-def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
-    """The kinematic vectors of an element into scratch arrays, and its strains s (NF,):
-    tying-point vectors at = sum dN_t phi, dtv = sum N_t d (4, 3) and their products
-    sh (4,), and per Gauss point kv (N_GP, 4, 3) = a_1, a_2, d_,1, d_,2."""
-    tyw = _TYW
-    _kin_vectors(Xe, at, dtv, kv)
-    for t in range(4):
-        sh[t] = at[t, 0] * dtv[t, 0] + at[t, 1] * dtv[t, 1] + at[t, 2] * dtv[t, 2]
-    for g in range(N_GP):
-        o = N_STRAIN * g
         a1 = kv[g, 0]
         a2 = kv[g, 1]
         d1 = kv[g, 2]
@@ -281,6 +273,36 @@ def element_force_tangent(Xe, s0e, Dwe):
                 if dij != 0.0:
                     K += dij * np.outer(Bf[o + i], Bf[o + j])
     return W, f, K
+
+
+@njit(cache=True)
+def _kin_vectors(Xe, at, dtv, kv):
+    """The kinematic vectors of :func:`_kinematics` without the strains (same arithmetic)."""
+    dN, tyN, tydN = _DN, _TYN, _TYDN
+    for t in range(4):
+        for c in range(3):
+            acc_a = 0.0
+            acc_d = 0.0
+            for I in range(4):
+                acc_a += tydN[t, I] * Xe[I, c]
+                acc_d += tyN[t, I] * Xe[4 + I, c]
+            at[t, c] = acc_a
+            dtv[t, c] = acc_d
+    for g in range(N_GP):
+        for c in range(3):
+            x1 = 0.0
+            x2 = 0.0
+            y1 = 0.0
+            y2 = 0.0
+            for I in range(4):
+                x1 += dN[g, 0, I] * Xe[I, c]
+                x2 += dN[g, 1, I] * Xe[I, c]
+                y1 += dN[g, 0, I] * Xe[4 + I, c]
+                y2 += dN[g, 1, I] * Xe[4 + I, c]
+            kv[g, 0, c] = x1
+            kv[g, 1, c] = x2
+            kv[g, 2, c] = y1
+            kv[g, 3, c] = y2
 
 
 @njit(cache=True)
