@@ -261,7 +261,7 @@ class MidpointIntegrator:
         for it in range(self.max_iter + 1):
             res.append(rn)
             if not have_noise and (rn <= 1e-6 * scale or (it > 0 and rn > 0.5 * res[-2])):
-                noise = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, None, E1)[4]
+                noise = self._noise(X0, D0, X1, D1, E0, dt)
                 have_noise = True
             if not np.isfinite(rn):
                 self._lu = None
@@ -386,12 +386,23 @@ class MidpointIntegrator:
             # derivative of the projector onto the plane orthogonal to d_{n+1/2}
             _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
         scale = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
-        # round-off of the inertia term: the positions enter as differences over dt^2
         if not want_noise:
             return r5, r6, data, scale, noise_est
-        inertia_noise = 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
-                                              + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
-        return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), inertia_noise))
+        return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(X1, D1, dt)))
+
+    def _noise(self, X0, D0, X1, D1, E0, dt):
+        """The round-off size of the residual at (X1, D1) alone (as :meth:`_residual`
+        estimates it): the shell force's and the inertia term's."""
+        m = self.model
+        noise = np.zeros(1)
+        shell_force_step(0.5 * (X0 + X1), 0.5 * (D0 + D1), X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw,
+                         np.zeros((m.n_nodes, 6)), noise, False, True)
+        return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(X1, D1, dt)))
+
+    def _inertia_noise(self, X1, D1, dt):
+        """Round-off of the inertia term: the positions enter as differences over dt^2."""
+        return 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
+                                    + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
 
 
 @njit(cache=True)

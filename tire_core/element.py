@@ -184,13 +184,19 @@ def _strains_direct(Xe, s0e, s, B, want_B=True):
 
 @njit(cache=True)
 def _stresses(s, Dwe, S):
-    """Stress resultants S (NF,) from strains s (NF,) with Dwe (N_GP, 8, 8); returns energy."""
+    """Stress resultants S (NF,) from strains s (NF,) with Dwe (N_GP, 8, 8); returns energy.
+
+    Dwe couples no membrane (strains 0-2), bending (3-5) and shear (6-7) strains, as
+    :func:`reference_data` builds it, so only its diagonal blocks are read (the skipped
+    products would be exact zeros)."""
     W = 0.0
     for g in range(N_GP):
         o = N_STRAIN * g
         for i in range(N_STRAIN):
+            lo = 0 if i < 3 else (3 if i < 6 else 6)
+            hi = 3 if i < 3 else (6 if i < 6 else 8)
             acc = 0.0
-            for j in range(N_STRAIN):
+            for j in range(lo, hi):
                 acc += Dwe[g, i, j] * s[o + j]
             S[o + i] = acc
             W += 0.5 * acc * s[o + i]
@@ -306,26 +312,6 @@ def _kin_vectors(Xe, at, dtv, kv):
 
 
 @njit(cache=True)
-def _stresses_blocks(s, Dwe, S):
-    """:func:`_stresses` for a section stiffness without coupling between the membrane
-    (strains 0-2), bending (3-5) and shear (6-7) blocks, as :func:`reference_data` builds
-    it: the same values bit for bit (the skipped products are exact zeros), a third of
-    the work.  Returns the energy."""
-    W = 0.0
-    for g in range(N_GP):
-        o = N_STRAIN * g
-        for i in range(N_STRAIN):
-            lo = 0 if i < 3 else (3 if i < 6 else 6)
-            hi = 3 if i < 3 else (6 if i < 6 else 8)
-            acc = 0.0
-            for j in range(lo, hi):
-                acc += Dwe[g, i, j] * s[o + j]
-            S[o + i] = acc
-            W += 0.5 * acc * s[o + i]
-    return W
-
-
-@njit(cache=True)
 def _force_noise(kv, at, dtv, s, s0e, Dwe):
     """The round-off size term of one element, ``sum_k |D| |1/2 X.C_k X| |B_k|`` with
     |B_k| the largest entry of the strain gradient (see :func:`assemble_shell`)."""
@@ -408,10 +394,10 @@ def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, w
             for k in range(NF):
                 s_out[e, k] = s[k]
         if want_energy:
-            Wtot += _stresses_blocks(s, Dwe, S)
+            Wtot += _stresses(s, Dwe, S)
         for k in range(NF):
             s[k] = aa * s[k] + bb * s_prev[e, k]
-        _stresses_blocks(s, Dwe, S)
+        _stresses(s, Dwe, S)
         _gather(XL, DL, nodes, Xe)
         _kin_vectors(Xe, at, dtv, kv)
         if want_noise:

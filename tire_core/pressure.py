@@ -228,18 +228,11 @@ def _pressure_step(X0, X1, quads, p, GN, GD1, GD2, f6):
             n0 = p * (m1 * k2 - m2 * k1)
             n1 = p * (m2 * k0 - m0 * k2)
             n2 = p * (m0 * k1 - m1 * k0)
-            f6[i0, 0] += N0 * n0
-            f6[i0, 1] += N0 * n1
-            f6[i0, 2] += N0 * n2
-            f6[i1, 0] += N1 * n0
-            f6[i1, 1] += N1 * n1
-            f6[i1, 2] += N1 * n2
-            f6[i2, 0] += N2 * n0
-            f6[i2, 1] += N2 * n1
-            f6[i2, 2] += N2 * n2
-            f6[i3, 0] += N3 * n0
-            f6[i3, 1] += N3 * n1
-            f6[i3, 2] += N3 * n2
+            for K in range(4):
+                n = quads[e, K]
+                f6[n, 0] += GN[g, K] * n0
+                f6[n, 1] += GN[g, K] * n1
+                f6[n, 2] += GN[g, K] * n2
     work = 0.0
     work_abs = 0.0
     for n in range(X0.shape[0]):
