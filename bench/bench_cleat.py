@@ -36,6 +36,8 @@ def main(argv=None):
     ap.add_argument("--no-broyden", action="store_true", help="plain modified Newton (no Broyden updates)")
     ap.add_argument("--linear-solver", choices=("auto", "superlu", "pardiso"), default=None,
                     help="sparse solver of the tangent (default: SHELLTIRE_LINEAR_SOLVER or auto)")
+    ap.add_argument("--precision", choices=("single", "double"), default="single",
+                    help="precision of PARDISO's factors (MidpointIntegrator linear_precision)")
     ap.add_argument("--save", default=None, help="write t, force, moment, iterations to this .npz file")
     a = ap.parse_args(argv)
     if a.linear_solver:
@@ -49,6 +51,7 @@ def main(argv=None):
     t_cal = time.perf_counter() - t
     s = cleat_setup(tire, v, approach=v * a.run_in, slip=slip)
     s.integrator.predictor, s.integrator.broyden = a.predictor, not a.no_broyden
+    s.integrator.linear = LinearSolver(a.linear_solver, a.precision)
     # count the steps that Newton could not do whole (advance() then halves them)
     halved = [0]
     orig_step = s.integrator.step
@@ -83,7 +86,7 @@ def main(argv=None):
     asm = timers["solve+residual"]
     lu = timers["factorize"]
     print(f"mesh {tire.model.n_elements} elements, {tire.model.n_dof} unknowns; {len(r.t)} steps of {a.dt:g} s "
-          f"over the cleat at 20 km/h; linear solver {s.integrator.linear.backend}")
+          f"over the cleat at 20 km/h; linear solver {s.integrator.linear.backend} ({s.integrator.linear.precision})")
     print(f"wall time {wall:.1f} s for {r.t[-1] - r.t[0] + a.dt:.3f} s simulated: real-time factor "
           f"{wall / a.window:.0f}   (target <= 50; Chrono ChReissnerTire 650-1000)")
     print(f"Newton iterations per step {r.iterations.mean():.2f}, factorizations per step {np.mean(nfact):.2f}")

@@ -1,7 +1,8 @@
 """The sparse direct solvers of the tangent (tire_core.linsolve): both backends solve the
 tire's dynamic tangent, agree with each other, keep PARDISO's analysis while the pattern
 holds, refuse a replaced factorization, copy without their factors, and name a bad
-choice."""
+choice; PARDISO's single-precision factors give Newton directions that leave the
+converged solution as it is."""
 import copy
 
 import numpy as np
@@ -97,6 +98,8 @@ def test_copies_start_without_a_factorization(tangent):
 def test_a_bad_backend_is_named(monkeypatch):
     with pytest.raises(ModelError, match=r"linear solver 'umfpack' is not one of auto, superlu, pardiso"):
         LinearSolver("umfpack")
+    with pytest.raises(ModelError, match=r"linear solver precision 'half' is not one of double, single"):
+        LinearSolver("superlu", "half")
     monkeypatch.setenv("SHELLTIRE_LINEAR_SOLVER", "mumps")
     with pytest.raises(ModelError, match=r"SHELLTIRE_LINEAR_SOLVER='mumps' is not one of auto, superlu, pardiso"):
         resolve_backend()
@@ -122,3 +125,35 @@ def test_a_rolling_run_is_the_same_with_either_backend(setup):
         forces[backend] = run(s, 1e-3, dt=1e-4).force
     scale = np.abs(forces["superlu"]).max()
     assert np.abs(forces["pardiso"] - forces["superlu"]).max() < 1e-9 * scale
+
+
+@needs_pardiso
+def test_single_precision_pardiso_solves_to_float32_accuracy(tangent):
+    """float32 factors: the relative residual is that of single precision (float32 eps
+    6e-8 times the conditioning), far from double's, and copies keep the precision."""
+    K = tangent
+    b = np.random.default_rng(2).standard_normal(K.shape[0])
+    solver = LinearSolver("pardiso", "single")
+    x = solver.factorize(K).solve(b)
+    assert x.dtype == np.float64
+    r_single = _rel_residual(K, x, b)
+    r_double = _rel_residual(K, LinearSolver("pardiso").factorize(K).solve(b), b)
+    assert r_single < 1e-3, f"single-precision residual {r_single:.2e}"
+    assert r_single > 1e3 * r_double, "the factors should be float32"
+    assert copy.deepcopy(solver).precision == "single"
+
+
+@needs_pardiso
+def test_single_precision_factors_leave_the_rolling_solution_as_it_is(setup):
+    """The integrator's default (single-precision factors) against double: Newton judges
+    convergence on the double-precision residual, so at rtol 1e-10 the rim force agrees
+    to 1e-9 of its size over 10 braked rolling steps."""
+    assert setup.integrator.linear.precision == "single"
+    forces = {}
+    for precision in ("double", "single"):
+        s = copy.deepcopy(setup)
+        s.integrator.linear = LinearSolver("pardiso", precision)
+        s.integrator.rtol = 1e-10
+        forces[precision] = run(s, 1e-3, dt=1e-4).force
+    scale = np.abs(forces["double"]).max()
+    assert np.abs(forces["single"] - forces["double"]).max() < 1e-9 * scale

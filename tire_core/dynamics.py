@@ -143,11 +143,17 @@ class MidpointIntegrator:
     linear_solver : {"auto", "superlu", "pardiso"}, optional
         Sparse direct solver of the tangent (:class:`~tire_core.linsolve.LinearSolver`;
         default: ``SHELLTIRE_LINEAR_SOLVER`` or "auto", PARDISO when MKL is installed).
+    linear_precision : {"single", "double"}
+        Precision of PARDISO's factors (SuperLU: always double).  Default "single": the
+        solve gives Newton's direction only, and its relative error of about 1e-5 is far
+        below that of the reused tangent; convergence is judged on the double-precision
+        residual.  In the cleat run (96 x 20) it takes the same iterations and changes
+        the rim force by under 0.01 N, 15 % faster at dt = 1e-4 s and 18 % at 5e-4 s.
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
                  reuse=True, contraction=0.7, load_factor=None, damping=0.0, predictor="chord",
-                 broyden=True, broyden_memory=10, linear_solver=None):
+                 broyden=True, broyden_memory=10, linear_solver=None, linear_precision="single"):
         self.model = model
         self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)
         if predictor not in ("chord", "velocity"):
@@ -173,7 +179,7 @@ class MidpointIntegrator:
         self.reuse, self.contraction = bool(reuse), float(contraction)
         self.load_factor = (lambda t: 1.0) if load_factor is None else load_factor
         self._lu = None
-        self.linear = LinearSolver(linear_solver)
+        self.linear = LinearSolver(linear_solver, linear_precision)
         self.size = float(np.ptp(model.X0, axis=0).max())
         self.held_trans = ~free[:, :3]
         self.held_dir = ~free[:, 3]
