@@ -258,15 +258,16 @@ class MidpointIntegrator:
         hist = []       # Broyden: the full steps taken since the last factorization
         # the round-off size of the residual (noise) is estimated once per step, and only
         # when the residual may have come down to it: below 1e-6 of the force scale, or
-        # when an iteration did not halve it (a stalling iteration).  It hardly changes
-        # within a step, and estimating it costs as much as the shell force
+        # below 1e-4 of it in an iteration that did not halve it (a stall; the floor of a
+        # steel cantilever vibrating at strains of 1e-7 lies at 3e-8 of its scale).  It
+        # hardly changes within a step, and estimating it costs as much as the shell force
         noise, have_noise = 0.0, False
         r5, r6, _, scale, _ = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, noise, E1)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
         for it in range(self.max_iter + 1):
             res.append(rn)
-            if not have_noise and (rn <= 1e-6 * scale or (it > 0 and rn > 0.5 * res[-2])):
+            if not have_noise and (rn <= 1e-6 * scale or (it > 0 and rn > 0.5 * res[-2] and rn <= 1e-4 * scale)):
                 noise = self._noise(X0, D0, X1, D1, E0, dt)
                 have_noise = True
             if not np.isfinite(rn):
