@@ -1,9 +1,9 @@
 """Benchmark: the fixed-axle cleat run at 20 km/h on the default mesh (issue 4).
 
 Prints the real-time factor (wall time per simulated second), Newton iterations and
-factorizations per step, and the share of the wall time spent in residual/Jacobian
-assembly (shell, inertia, pressure, contact, friction) against the sparse LU
-factorization and solves, all from one run.  Target: real-time factor <= 50 on one core
+factorizations per step, and the share of the wall time spent in assembly (residuals:
+shell, inertia, pressure, contact, friction; tangents) against the linear solver
+(factorizations, solves), all from one run.  Target: real-time factor <= 50 on one core
 (Project Chrono's shell tire: 650-1000).
 
 Run: ``python bench/bench_cleat.py [--around 96 --across 20 --window 0.05 --dt 1e-4]``.  The
@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 import tire_core.dynamics as dyn
+import tire_core.linsolve as linsolve
 from tire_core.linsolve import LinearSolver
 from tire_core.rolling import cleat_setup, free_rolling_slip, run
 from tire_core.tire import build_tire
@@ -63,35 +64,42 @@ def main(argv=None):
     s.integrator.step = counted_step
     run(s, a.run_in, dt=a.dt)
     halved_run_in, halved[0] = halved[0], 0
-    timers = {"factorize": 0.0, "solve+residual": 0.0}
-    orig_fact, orig_res = LinearSolver.factorize, dyn.MidpointIntegrator._residual
+    # time split: residuals (force only), tangent assembly, factorization, solves, rest
+    timers = dict.fromkeys(("residual", "tangent", "factorize", "solve"), 0.0)
+    orig_fact, orig_res, orig_noise = LinearSolver.factorize, dyn.MidpointIntegrator._residual, dyn.MidpointIntegrator._noise
+    orig_solves = {cls: cls.solve for cls in (linsolve._PardisoFactor, linsolve._SuperLUFactor)}
 
-    def timed_fact(self, K):
-        t = time.perf_counter()
-        out = orig_fact(self, K)
-        timers["factorize"] += time.perf_counter() - t
-        return out
-
-    def timed_res(self, *args):
-        t = time.perf_counter()
-        out = orig_res(self, *args)
-        timers["solve+residual"] += time.perf_counter() - t
-        return out
-    LinearSolver.factorize = timed_fact
-    dyn.MidpointIntegrator._residual = timed_res
+    def timed(key, fn, tangent_flag=None):
+        def wrapper(*args, **kw):
+            t = time.perf_counter()
+            out = fn(*args, **kw)
+            timers["tangent" if tangent_flag is not None and args[tangent_flag] else key] += time.perf_counter() - t
+            return out
+        return wrapper
+    LinearSolver.factorize = timed("factorize", orig_fact)
+    # (_residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, ...); the
+    # round-off estimate _noise is a force evaluation too)
+    dyn.MidpointIntegrator._residual = timed("residual", orig_res, tangent_flag=11)
+    dyn.MidpointIntegrator._noise = timed("residual", orig_noise)
+    for cls, fn in orig_solves.items():
+        cls.solve = timed("solve", fn)
     nfact = []
     r = run(s, a.window, dt=a.dt, callback=lambda st, info: nfact.append(info.factorizations))
     LinearSolver.factorize, dyn.MidpointIntegrator._residual = orig_fact, orig_res
+    dyn.MidpointIntegrator._noise = orig_noise
+    for cls, fn in orig_solves.items():
+        cls.solve = fn
     wall = r.wall
-    asm = timers["solve+residual"]
-    lu = timers["factorize"]
     print(f"mesh {tire.model.n_elements} elements, {tire.model.n_dof} unknowns; {len(r.t)} steps of {a.dt:g} s "
           f"over the cleat at 20 km/h; linear solver {s.integrator.linear.backend} ({s.integrator.linear.precision})")
     print(f"wall time {wall:.1f} s for {r.t[-1] - r.t[0] + a.dt:.3f} s simulated: real-time factor "
           f"{wall / a.window:.0f}   (target <= 50; Chrono ChReissnerTire 650-1000)")
     print(f"Newton iterations per step {r.iterations.mean():.2f}, factorizations per step {np.mean(nfact):.2f}")
-    print(f"time split: residual and Jacobian assembly {asm / wall:.0%}, LU factorization {lu / wall:.0%}, "
-          f"rest (LU solves, updates, bookkeeping) {(wall - asm - lu) / wall:.0%}")
+    share = {k: v / wall for k, v in timers.items()}
+    print(f"time split: assembly {share['residual'] + share['tangent']:.0%} (residuals {share['residual']:.0%}, "
+          f"tangents {share['tangent']:.0%}), linear solver {share['factorize'] + share['solve']:.0%} "
+          f"(factorization {share['factorize']:.0%}, solves {share['solve']:.0%}), "
+          f"rest (updates, bookkeeping) {1 - sum(share.values()):.0%}")
     print(f"sub-steps after halving: {halved_run_in} in the run-in, {halved[0]} in the window")
     print(f"free-rolling slip {slip:+.4f} relative to speed/(R0 - deflection/3), found in {t_cal:.0f} s (untimed)")
     print(f"peak Fz {r.force[:, 2].max():.0f} N, Fx range {r.force[:, 0].min():.0f}..{r.force[:, 0].max():.0f} N")
