@@ -402,8 +402,10 @@ class MidpointIntegrator:
         estimates it): the shell force's and the inertia term's."""
         m = self.model
         noise = np.zeros(1)
+        # (every argument given: numba does not cache a specialisation for an omitted
+        # array default, and would compile it anew in each process, 2 s)
         shell_force_step(0.5 * (X0 + X1), 0.5 * (D0 + D1), X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw,
-                         np.zeros((m.n_nodes, 6)), noise, False, True)
+                         np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)))
         return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(X1, D1, dt)))
 
     def _inertia_noise(self, X1, D1, dt):
