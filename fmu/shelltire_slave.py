@@ -71,13 +71,16 @@ class ShellTire(Fmi2Slave):
                     "road.type": "flat", "road.z0": 0.0, "road.height": 0.010, "road.width": 0.020,
                     "road.x": 1.0, "road.edge": 0.002, "road.amplitude": 0.01, "road.wavelength": 1.0,
                     "road.phase": 0.0, "road.file": "",
-                    "friction": None, "damping": None, "contact.penalty": None, "contact.points_per_edge": None,
+                    "friction": None, "contact.friction_model": "brush", "contact.tread_stiffness": None, "damping": None, "contact.penalty": None,
+                    "contact.points_per_edge": None,
                     "solver.dt": None, "solver.rtol": None, "solver.max_iterations": 20,
                     "solver.max_halvings": 4, "gravity": None, "init.vertical_load": 0.0}
         from tire_core import force_element as fe
         from tire_core.experiments import DEFAULT_PENALTY
         from tire_core.rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, DEFAULT_RTOL
-        self.par.update({"friction": DEFAULT_FRICTION, "damping": DEFAULT_DAMPING, "contact.penalty": DEFAULT_PENALTY,
+        from tire_core.contact import DEFAULT_TREAD_STIFFNESS
+        self.par.update({"friction": DEFAULT_FRICTION, "contact.tread_stiffness": DEFAULT_TREAD_STIFFNESS,
+                         "damping": DEFAULT_DAMPING, "contact.penalty": DEFAULT_PENALTY,
                          "contact.points_per_edge": fe.DEFAULT_DYNAMIC_CONTACT_POINTS, "solver.dt": fe.DEFAULT_STEP,
                          "solver.rtol": DEFAULT_RTOL, "gravity": fe.STANDARD_GRAVITY})
         P = self._param
@@ -98,6 +101,10 @@ class ShellTire(Fmi2Slave):
         P(Real, "road.phase", "sine road phase [rad]")
         P(String, "road.file", "profile road: CSV with columns x [m], h [m] at uniform x spacing [-]")
         P(Real, "friction", "Coulomb friction coefficient tire-road [-]")
+        P(String, "contact.friction_model", "friction law: brush (tread as a tangential spring, capped by "
+                                            "Coulomb) or viscous (velocity-regularised Coulomb) [-]")
+        P(Real, "contact.tread_stiffness", "tangential stiffness of the tread per unit area, brush friction law "
+                                           "[N/m3]")
         P(Real, "damping", "Kelvin-Voigt material damping time of the shell [s]")
         P(Real, "contact.penalty", "contact pressure per unit penetration [N/m3]")
         P(Integer, "contact.points_per_edge", "contact points per element edge [-]")
@@ -189,6 +196,8 @@ class ShellTire(Fmi2Slave):
         tire = build_tire(p["tire.definition"] or None, size=p["tire.size"] or None,
                           n_around=p["mesh.n_around"], n_across=p["mesh.n_across"])
         self.element = TireForceElement(tire, p["inflation_pressure"], road=self._road(), friction=p["friction"],
+                                        tread_stiffness=p["contact.tread_stiffness"],
+                                        friction_model=p["contact.friction_model"],
                                         damping=p["damping"], penalty=p["contact.penalty"],
                                         contact_points=p["contact.points_per_edge"], dt=p["solver.dt"],
                                         gravity=p["gravity"], rtol=p["solver.rtol"],

@@ -111,15 +111,15 @@ def test_halving_the_communication_step_changes_the_cleat_peak_little(fmu_file, 
     r2 = sc.cleat(20.0, fmu=fmu_file, step=0.5e-3, **CLEAT)
     p1, p2 = cleat_1ms.summary["peak Fz [N]"], r2.summary["peak Fz [N]"]
     print(f"peak Fz: H = 1 ms {p1:.1f} N, H = 0.5 ms {p2:.1f} N ({(p1 - p2) / p2:+.2%})")
-    assert p1 > 1.15 * cleat_1ms.summary["weight (m_s + m_u) g [N]"]     # the cleat is felt
+    assert p1 > 1.10 * cleat_1ms.summary["weight (m_s + m_u) g [N]"]     # the cleat is felt
     assert abs(p1 - p2) < 0.02 * p2
 
 
 def test_a_discarded_step_is_retried_in_halves(fmu_file):
-    """A tire that may take only one internal step per communication step with 12
+    """A tire that may take only one internal step per communication step with 6
     Newton iterations discards some steps at the cleat; the master halves them and the
     run completes.  Without halving the same run stops and names the step."""
-    params = {"solver.dt": 1e-3, "solver.max_iterations": 12, "solver.max_halvings": 0, "solver.rtol": 1e-6}
+    params = {"solver.dt": 1e-3, "solver.max_iterations": 6, "solver.max_halvings": 0, "solver.rtol": 1e-6}
     r = sc.cleat(20.0, fmu=fmu_file, step=1e-3, tire_parameters=params, **CLEAT)
     print(f"discarded steps: {r.summary['discarded steps']} of {r.summary['steps']}")
     assert r.summary["discarded steps"] > 0

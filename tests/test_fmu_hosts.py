@@ -244,12 +244,12 @@ def _check_reference_is_the_case(rows, case):
     # the FMU's unloaded radius minus the rim height above the lowest tread point, is the
     # 15 mm less the contact penetration, below 1 mm), the tire carries a few kN (4.5 kN at
     # 20 mm on 32 x 8 in tests/test_fmu.py; 3.45 kN here), and the longitudinal force is
-    # not a trivial zero
+    # not a trivial zero (it changes sign within the case)
     defl = [r[OUTPUTS.index("tire.deflection")] for r in rows]
     assert all(PRESS - 1e-3 < d < PRESS for d in defl), defl
     fz = [r[OUTPUTS.index("rim.force.z")] for r in rows]
     assert all(2.5e3 < f < 5e3 for f in fz), fz
-    assert all(abs(r[OUTPUTS.index("rim.force.x")]) > 1.0 for r in rows), rows
+    assert max(abs(r[OUTPUTS.index("rim.force.x")]) for r in rows) > 10.0, rows
 
 
 def _compared(rows):

@@ -65,7 +65,10 @@ def test_state_round_trip_gives_identical_outputs(tire, first_contact):
     fe.initialize(*inputs)
     fe.advance(1e-3, *inputs)
     saved = fe.get_state()
+    # the state carries the brush friction's tread deflections, and they travel with it
+    assert np.abs(saved.dynamic.H).max() > 1e-6
     blob = state_to_bytes(saved)
+    assert np.array_equal(state_from_bytes(blob, tire.model.n_nodes).dynamic.H, saved.dynamic.H)
     a = [fe.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
     fe.set_state(saved)
     b = [fe.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]

@@ -16,16 +16,29 @@ from tire_core.rolling import RollingSetup, cleat_setup, run
 from tire_core.tire import build_tire
 
 
-@pytest.mark.parametrize("road, mu", [(Flat(-0.0015), 0.0), (Flat(-0.0015), 0.8), (Sine(0.001, 0.05, z0=-0.0015), 0.8)],
-                         ids=["flat-frictionless", "flat-friction", "sine-friction"])
-def test_step_jacobian_with_contact_and_friction_matches_central_differences(road, mu):
+_CASES = {
+    "flat-frictionless": (Flat(-0.0015), 0.0, "brush", 1e8, 0.0),
+    "flat-viscous": (Flat(-0.0015), 0.8, "viscous", 1e8, 0.0),
+    "sine-viscous": (Sine(0.001, 0.05, z0=-0.0015), 0.8, "viscous", 1e8, 0.0),
+    # brush law: sticking (cap mu p/kt = 12 mm above the 0.3 mm of a step), from a
+    # deflected start, and sliding (cap 12 um) on the turning normal of the sine road
+    "flat-brush-stick": (Flat(-0.0015), 0.8, "brush", 1e8, 1e-4),
+    "sine-brush-stick": (Sine(0.001, 0.05, z0=-0.0015), 0.8, "brush", 1e8, 1e-4),
+    "sine-brush-sliding": (Sine(0.001, 0.05, z0=-0.0015), 0.8, "brush", 1e11, 1e-5),
+}
+
+
+@pytest.mark.parametrize("case", list(_CASES))
+def test_step_jacobian_with_contact_and_friction_matches_central_differences(case):
     """A plate facing down, pressed into the road and sliding at 0.3 m/s: the Jacobian
     of the midpoint step (shell, inertia, null-space projector, contact at the midpoint,
-    regularised friction from the slip) is the derivative of the step residual."""
+    friction: the velocity-regularised law from the slip, or the brush law from the
+    tread deflection at the start of the step) is the derivative of the step residual."""
+    road, mu, law, kt, u0 = _CASES[case]
     X, c = rectangle(0.1, 0.1, 3, 3)
     X = X[:, [1, 0, 2]]
     m = ShellModel(X, c, Section(0.004, Isotropic(1e7, 0.4, density=1000.0)))
-    con = Contact(m, road, 1e9, points=3, friction=mu, v_reg=0.05)
+    con = Contact(m, road, 1e9, points=3, friction=mu, v_reg=0.05, friction_model=law, tread_stiffness=kt)
     integ = MidpointIntegrator(m, loads=Loads(m).add(con))
     rng = np.random.default_rng(0)
     dt = 1e-3
@@ -34,10 +47,23 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(roa
     X1 = X0 + dt * V0 + 1e-4 * rng.normal(size=X0.shape)
     D1, T1 = update_directors(D0, nodal_bases(D0), 0.01 * rng.normal(size=(m.n_nodes, 2)))
     E0 = element_strains(X0, D0, m.conn, m.s0)
-    r5, _, data, _, _ = integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, True)
+    H0 = u0 * rng.normal(size=(integ.n_history, 3))
+    H1 = np.zeros_like(H0)
+    r5, _, data, _, _ = integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, True, None, None, H0)
+    integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, False, None, None, H0, H1)
     assert con.active_points > 20
-    if mu:
+    if mu and law == "brush" and kt < 1e10:
+        # sticking: about the spring force kt A (0 + 0.3 mm)/2 on the 0.01 m^2 plate
+        assert np.linalg.norm(con.friction_force) > 0.5 * kt * 0.01 * 0.3e-3 / 2
+    elif mu:
         assert np.linalg.norm(con.friction_force) > 0.1 * con.normal_force * mu
+    if law == "brush" and mu:
+        assert integ.n_history == con.elements.size * 9
+        moved = np.linalg.norm(H1, axis=1).max()
+        # sticking: the deflection follows the 0.3 mm of the step; sliding: held at the cap
+        assert (moved > 1e-4) if kt < 1e10 else (0 < moved < 3e-5), f"tread deflection {moved:.2e} m"
+    else:
+        assert integ.n_history == 0
     K = integ.dofs.matrix(data).toarray()
     n, h = m.n_nodes * 5, 1e-8
     Kfd = np.empty((n, n))
@@ -47,13 +73,58 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(roa
         f = du.reshape(-1, 5)
         Dp, Tp = update_directors(D1, T1, f[:, 3:])
         Dq, Tq = update_directors(D1, T1, -f[:, 3:])
-        rp = integ._residual(X0, D0, V0, W0, X1 + f[:, :3], Dp, Tp, E0, dt, 1.0, False)[0].ravel()
-        rq = integ._residual(X0, D0, V0, W0, X1 - f[:, :3], Dq, Tq, E0, dt, 1.0, False)[0].ravel()
+        rp = integ._residual(X0, D0, V0, W0, X1 + f[:, :3], Dp, Tp, E0, dt, 1.0, False, None, None, H0)[0].ravel()
+        rq = integ._residual(X0, D0, V0, W0, X1 - f[:, :3], Dq, Tq, E0, dt, 1.0, False, None, None, H0)[0].ravel()
         Kfd[:, j] = (rp - rq) / (2 * h)
     # entry-wise relative error (floored at 1e-4 of the largest entry, the finite
     # difference noise), so that the small director couplings count too
     err = np.abs(K - Kfd) / (np.abs(Kfd) + 1e-4 * np.abs(Kfd).max())
     assert err.max() < 1e-3, f"step Jacobian off by {err.max():.2e} (entry-wise)"
+
+
+def test_brush_law_sticks_as_a_spring_and_slides_at_the_coulomb_force():
+    """A flat plate pressed 1 mm into flat ground and moved sideways rigidly: every
+    contact point has the same penetration and tangential motion, so the closed forms
+    hold exactly.  Normal force N = eps g A.  Sticking, the tread deflects with the
+    plate and the friction is the spring's midpoint force kt A (u0 + u1)/2.  Moved
+    past the cap mu N/(kt A), the deflection stays at the cap and, from a capped start,
+    the friction is mu N (Coulomb)."""
+    X, c = rectangle(0.1, 0.1, 2, 2)
+    X = X[:, [1, 0, 2]]
+    m = ShellModel(X, c, Section(0.004, Isotropic(1e7, 0.4, density=1000.0)))
+    eps, mu, kt, g, A = 1e9, 0.8, 1e8, 1e-3, 0.01
+    # the outer surface chi = phi + h/2 d lies 1 mm below the ground
+    road = Flat(float((X[:, 2] + 0.002 * m.D0[:, 2])[0]) + g)
+    con = Contact(m, road, eps, points=3, friction=mu, tread_stiffness=kt)
+    loads = Loads(m).add(con)
+    nh = loads.history_size()
+    N = eps * g * A
+    cap = mu * N / (kt * A)
+    dt = 1e-3
+
+    def step(u, H0):
+        H1 = np.zeros((nh, 3))
+        X1 = X + np.array([u, 0.0, 0.0])
+        f = loads.force_step(X, m.D0, X1, m.D0, 1.0, dt, H0, H1)
+        return f[:, :3].sum(axis=0), H1
+
+    F, H1 = step(0.2 * cap, np.zeros((nh, 3)))
+    assert F[2] == pytest.approx(N, rel=1e-12)
+    assert F[0] == pytest.approx(-0.5 * kt * A * 0.2 * cap, rel=1e-12)
+    assert np.allclose(H1, [0.2 * cap, 0.0, 0.0], rtol=1e-12, atol=0)
+    F, H1 = step(0.5 * cap, H1)                    # on from 0.2 cap to 0.7 cap
+    assert F[0] == pytest.approx(-0.5 * kt * A * 0.9 * cap, rel=1e-12)
+    F, H1 = step(2.0 * cap, H1)                    # past the cap: slides
+    assert np.allclose(H1, [cap, 0.0, 0.0], rtol=1e-12, atol=0)
+    F, H1 = step(1.0 * cap, H1)                    # sliding on from the cap
+    assert F[0] == pytest.approx(-mu * N, rel=1e-12)
+    F, H1 = step(-0.5 * cap, H1)                   # reversed: sticks again, unloading
+    assert np.allclose(H1, [0.5 * cap, 0.0, 0.0], rtol=1e-12, atol=0)
+    assert F[0] == pytest.approx(-0.5 * kt * A * 1.5 * cap, rel=1e-12)
+    # lifted off the ground: no force, and the deflection is gone
+    Ha = np.ones((nh, 3))
+    Fa = loads.force_step(X, m.D0, X + [0, 0, 0.01], m.D0, 1.0, dt, H1, Ha)
+    assert np.abs(Fa).max() == 0.0 and np.all(Ha == 0.0)
 
 
 def test_friction_input_is_checked():
@@ -63,6 +134,10 @@ def test_friction_input_is_checked():
         Contact(m, Flat(), 1e9, friction=-0.1)
     with pytest.raises(ModelError, match="v_reg"):
         Contact(m, Flat(), 1e9, friction=0.5, v_reg=0.0)
+    with pytest.raises(ModelError, match="friction model 'coulomb' is not one of brush, viscous"):
+        Contact(m, Flat(), 1e9, friction=0.5, friction_model="coulomb")
+    with pytest.raises(ModelError, match=r"tread stiffness = -1.0 must be finite and > 0 \[N/m\^3\]"):
+        Contact(m, Flat(), 1e9, friction=0.5, tread_stiffness=-1.0)
 
 
 @pytest.fixture(scope="module")
@@ -92,12 +167,17 @@ def test_free_rolling_has_a_rolling_resistance_of_the_right_sign(tire):
 
 
 def test_braking_slip_gives_a_force_against_the_slip(tire):
-    """Rim spinning 5 % slower than free rolling: the patch slides forward, the road
-    pulls the tire back, the force on the rim is backwards and about mu Fz."""
+    """Rim spinning slower than free rolling: the road pulls the tire back, the force on
+    the rim is backwards and the torque on it brakes.  The brush law's slip curve
+    (Pacejka 2012, sec. 3.2): under a small slip (5 %) the tread sticks over part of the
+    patch and the force stays well below mu Fz; under a large one (30 %) the whole
+    patch slides and the force is the Coulomb limit mu Fz (mu = 1)."""
     F, M = _means(tire, -0.05)
-    assert F[0] < -0.5 * F[2], f"braking force {F[0]:.0f} N at Fz = {F[2]:.0f} N"
-    assert F[0] > -1.05 * F[2]           # not more than the friction limit mu Fz
-    assert M[1] > 0                       # and the braking torque on the rim
+    assert -0.9 * F[2] < F[0] < -0.2 * F[2], f"braking force {F[0]:.0f} N at Fz = {F[2]:.0f} N"
+    assert M[1] > 0                       # the braking torque on the rim
+    F2, M2 = _means(tire, -0.30)
+    assert -1.02 * F2[2] < F2[0] < -0.95 * F2[2], f"sliding force {F2[0]:.0f} N at Fz = {F2[2]:.0f} N"
+    assert M2[1] > M[1]
 
 
 def test_fixed_axle_cleat_run_shows_the_fz_and_fx_spikes(tire):
@@ -133,17 +213,22 @@ def test_cleat_inside_the_pressed_tire_is_refused(tire):
 def test_chord_predictor_and_broyden_change_only_the_iteration(tire):
     """The default start (chord of the last step) and the Broyden updates of the reused
     factorization reach the solution of the plain endpoint-velocity / modified-Newton
-    iteration to within the Newton tolerance, in fewer iterations."""
+    iteration to within the Newton tolerance; with the same rule for refreshing the
+    factorization, Broyden's updates take fewer iterations than plain modified Newton.
+    (Plain modified Newton with the default refresh rule fails a step within max_iter
+    here, and the halved step would be another discretization: it refreshes more.)"""
     import copy
     s = RollingSetup(tire, 2.5e5, 0.02, speed=5.0, rtol=1e-8)
     plain = copy.deepcopy(s)
     plain.integrator.predictor, plain.integrator.broyden = "velocity", False
-    # plain modified Newton needs the strict refresh rule to finish a step within
-    # max_iter; a halved step would be another discretization, not another iteration
     plain.integrator.contraction = 0.2
+    no_broyden = copy.deepcopy(s)
+    no_broyden.integrator.broyden = False
     r = run(s, 0.004, dt=2e-4)
     r0 = run(plain, 0.004, dt=2e-4)
+    r1 = run(no_broyden, 0.004, dt=2e-4)
     scale = np.abs(r0.force).max()
-    assert np.abs(r.force - r0.force).max() < 1e-6 * scale
-    assert np.abs(r.moment - r0.moment).max() < 1e-6 * np.abs(r0.moment).max() + 1e-6
-    assert r.iterations.sum() < r0.iterations.sum()
+    for other in (r0, r1):
+        assert np.abs(r.force - other.force).max() < 1e-6 * scale
+        assert np.abs(r.moment - other.moment).max() < 1e-6 * np.abs(r0.moment).max() + 1e-6
+    assert r.iterations.sum() < 0.85 * r1.iterations.sum()

@@ -26,6 +26,13 @@ from .road import CLEAT, FLAT, GRID, RAMP, SINE, STEP, closest_point, make_road,
 from .shape import shape
 
 
+#: friction laws of :class:`Contact`
+FRICTION_MODELS = ("brush", "viscous")
+#: tread stiffness of the brush law [N/m^3]: tread rubber's shear modulus (about 1 MPa)
+#: over its depth (about 10 mm)
+DEFAULT_TREAD_STIFFNESS = 1.0e8
+
+
 def trapezoid_points(n):
     """Parent points (n*n, 2) and weights (n*n,) of the composite trapezoidal rule."""
     if n < 2:
@@ -59,7 +66,8 @@ def road_ceiling(road):
 
 @njit(cache=True)
 def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, grid, pos, f6, data,
-                     want_tangent, stats, cp_out, Xa, Da, Xb, Db, inv_dt, mu, v_reg, cn, ceiling=np.inf):
+                     want_tangent, stats, cp_out, Xa, Da, Xb, Db, inv_dt, mu, v_reg, cn, kt, H0, H1,
+                     ceiling=np.inf):
     """Add contact forces to f6 (nn, 6) and the reduced tangent (-d f_ext / d u) to data.
 
     Normal contact is evaluated at (X, D).  With ``mu > 0`` and ``inv_dt > 0`` regularised
@@ -85,6 +93,14 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
     stats : also accumulates [4:7], the friction force components [N]
     T, TR : (nn, 3, 2) nodal bases of the director equations (rows) and of the director
         unknowns (columns); the same in statics
+    kt : tread stiffness per unit area [N/m^3]; > 0 selects the brush law for friction
+        (with ``mu > 0`` and ``inv_dt > 0``): the tread between the outer surface and the
+        road is a tangential spring whose deflection u (H0 at the start of the step, H1
+        at its end, (nc, npt, 3)) grows with the tangential motion chi_b - chi_a and is
+        capped at ``mu f_n / (kt A)`` (return mapping); the force is ``-kt A (u0 + u1)/2``,
+        the discrete gradient of the spring energy while the point sticks.  H1 is zero
+        for the points out of contact.  With kt = 0 the velocity-regularised law above
+        acts, and H0, H1 may be empty.
     ceiling : an upper bound of the road height (:func:`road_ceiling`).  The points of an
         element are convex combinations of its nodal surface points (the shape functions
         are >= 0), so an element whose nodes are all above it has no point in contact and
@@ -92,6 +108,11 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
         evaluations.
     """
     friction = mu > 0.0 and inv_dt > 0.0
+    brush = friction and kt > 0.0
+    if brush:
+        H1[:] = 0.0
+    yv = np.empty(3)
+    uh = np.empty(3)
     sv = np.empty(3)
     vraw = np.empty(3)
     ft = np.empty(3)
@@ -143,7 +164,30 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
             for c in range(3):
                 ft[c] = 0.0
             den = 1.0
-            if friction:
+            if brush:
+                # trial deflection u_tr = P (u0 + chi_b - chi_a), P onto the road's tangent
+                # plane; sliding (|u_tr| > cap) maps it back onto the Coulomb cap
+                ktw = kt * cpw[ie, k]
+                for c in range(3):
+                    acc = 0.0
+                    for I in range(4):
+                        acc += cpN[k, I] * ((Xb[nodes[I], c] + hh * Db[nodes[I], c])
+                                            - (Xa[nodes[I], c] + hh * Da[nodes[I], c]))
+                    yv[c] = H0[ie, k, c] + acc
+                u0n = H0[ie, k, 0] * n[0] + H0[ie, k, 1] * n[1] + H0[ie, k, 2] * n[2]
+                yn = yv[0] * n[0] + yv[1] * n[1] + yv[2] * n[2]
+                for c in range(3):
+                    sv[c] = yv[c] - yn * n[c]
+                ul = np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2])
+                cap = mu * fn / ktw
+                sliding = ul > cap
+                for c in range(3):
+                    uh[c] = sv[c] / ul if ul > 0.0 else 0.0
+                    u1 = cap * uh[c] if sliding else sv[c]
+                    H1[ie, k, c] = u1
+                    ft[c] = -0.5 * ktw * (H0[ie, k, c] - u0n * n[c] + u1)
+                    stats[4 + c] += ft[c]
+            elif friction:
                 for c in range(3):
                     acc = 0.0
                     for I in range(4):
@@ -192,7 +236,28 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
                     v = (col0 if r == 0 else (col1 if r == 1 else 0.0)) - n[r] * dn
                     Nm[r, c] = v / m                       # dn/dchi
                     Kc[r, c] = cn * w * (n[r] * n[c] + g * v / m)
-            if friction:
+            if brush:
+                # -d f_t / d chi_b = kt A/2 (d u0p + d u1): u0p = P u0 and u_tr = P yv turn
+                # with the tangent plane (dn/dchi_b = cn Nm); sliding, u1 = cap u_tr/|u_tr|
+                # with cap proportional to f_n (d f_n / d chi_b = -w cn n)
+                for c in range(3):
+                    u0N = H0[ie, k, 0] * Nm[0, c] + H0[ie, k, 1] * Nm[1, c] + H0[ie, k, 2] * Nm[2, c]
+                    yN = yv[0] * Nm[0, c] + yv[1] * Nm[1, c] + yv[2] * Nm[2, c]
+                    for r in range(3):
+                        Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
+                        du0 = -cn * (u0n * Nm[r, c] + n[r] * u0N)
+                        dsd[r, c] = Pt - cn * (yn * Nm[r, c] + n[r] * yN)     # d u_tr / d chi_b
+                        Kc[r, c] += 0.5 * ktw * du0
+                for r in range(3):
+                    for c in range(3):
+                        if sliding:
+                            acc = 0.0
+                            for q in range(3):
+                                acc += ((1.0 if r == q else 0.0) - uh[r] * uh[q]) * dsd[q, c]
+                            Kc[r, c] += 0.5 * ktw * cap / ul * acc - 0.5 * mu * w * cn * uh[r] * n[c]
+                        else:
+                            Kc[r, c] += 0.5 * ktw * dsd[r, c]
+            elif friction:
                 # -d f_t / d chi_b, f_t = -mu f_n s/den with s = (I - n n^T) v:
                 # through the slip rate v (1/dt), the turning tangent plane (dn, cn) and
                 # f_n (cn)
@@ -256,23 +321,47 @@ class Contact:
     points : int
         Contact points per element edge, >= 2; 2 is the paper's nodal rule.
     friction : float
-        Coulomb friction coefficient mu (0: frictionless).  Friction needs a slip
-        velocity, so it acts in dynamics (:meth:`force_step`) only; static analyses are
-        frictionless.  A dry road gives about 1.0 (Pacejka 2012, ch. 1: peak friction
+        Coulomb friction coefficient mu (0: frictionless).  Friction needs the motion
+        over a step, so it acts in dynamics (:meth:`force_step`) only; static analyses
+        are frictionless.  A dry road gives about 1.0 (Pacejka 2012, ch. 1: peak friction
         coefficients of 0.8-1.2 on dry asphalt).
+    friction_model : {"brush", "viscous"}
+        How Coulomb's law is regularised at stick.
+        "brush" (default): the tread rubber, which the shell's mid-surface does not
+        carry, is a tangential spring of ``tread_stiffness`` per unit area between the
+        outer surface and the road, as in the brush model of tire mechanics (Pacejka
+        2012, ch. 3).  A point sticks while its spring force is below ``mu f_n`` and
+        slides on the road at that force otherwise; the spring deflections are state
+        (``DynamicState.H``), reset when a point leaves the road.
+        "viscous": the friction force is ``-mu f_n s/sqrt(|s|^2 + v_reg^2)`` for the slip
+        velocity s, without state.  At stick it is a damper ``mu f_n / v_reg``, which
+        makes the rolling tire's longitudinal slip stiffness ``mu F_z V / v_reg`` grow
+        with the speed V (at 20 km/h and v_reg = 0.05 m/s: 110 F_z) and the step's
+        tangent stiff as ``1/dt``.
+    tread_stiffness : float
+        kt [N/m^3] of the brush law: the shear modulus of tread rubber, about 1 MPa,
+        over a tread depth of about 10 mm gives 1e8 (default).  The brush model's
+        longitudinal slip stiffness is ``kt b (2a)^2 / 2`` for a patch of length 2a and
+        width b (Pacejka 2012, section 3.2, with c_px = kt b).
     v_reg : float
-        Regularisation velocity of the Coulomb law [m/s]: below it the friction is
+        Regularisation velocity of the "viscous" law [m/s]: below it the friction is
         viscous, which smooths stick into a steep slope (default 0.05 m/s).
     """
 
-    def __init__(self, model, road, penalty, elements=None, points=2, friction=0.0, v_reg=0.05):
+    def __init__(self, model, road, penalty, elements=None, points=2, friction=0.0, v_reg=0.05,
+                 friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS):
         if not np.isfinite(penalty) or penalty <= 0:
             raise ModelError(f"contact penalty = {penalty!r} must be finite and > 0 [N/m^3]")
         if not np.isfinite(friction) or friction < 0:
             raise ModelError(f"friction coefficient = {friction!r} must be finite and >= 0")
         if not np.isfinite(v_reg) or v_reg <= 0:
             raise ModelError(f"regularisation velocity v_reg = {v_reg!r} must be finite and > 0 [m/s]")
+        if friction_model not in FRICTION_MODELS:
+            raise ModelError(f"friction model {friction_model!r} is not one of {', '.join(FRICTION_MODELS)}")
+        if not np.isfinite(tread_stiffness) or tread_stiffness <= 0:
+            raise ModelError(f"tread stiffness = {tread_stiffness!r} must be finite and > 0 [N/m^3]")
         self.mu, self.v_reg = float(friction), float(v_reg)
+        self.friction_model, self.tread_stiffness = friction_model, float(tread_stiffness)
         self.model = model
         self.road = make_road(road)
         self.penalty = float(penalty)
@@ -295,20 +384,35 @@ class Contact:
         self.cpw = w
         self.stats = np.zeros(7)
 
-    def _run(self, X, D, T, pos, f6, data, want_tangent, cp_out=None, step=None, cn=1.0, TR=None):
+    @property
+    def history_size(self):
+        """Rows of state (3 each) this load carries over steps: the brush law's tread
+        deflection at each contact point, in the order of the elements and their points;
+        0 without friction or with the viscous law."""
+        return self.elements.size * self.cpN.shape[0] if self.mu > 0 and self.friction_model == "brush" else 0
+
+    def _run(self, X, D, T, pos, f6, data, want_tangent, cp_out=None, step=None, cn=1.0, TR=None, H0=None, H1=None):
         self.stats = np.zeros(7)
         r = self.road
         if cp_out is None:
             cp_out = np.zeros((0, 0, 4))
+        kt = 0.0
+        shape = (self.elements.size, self.cpN.shape[0], 3)
         if step is None:
             Xa = Da = Xb = Db = X
             inv_dt, mu = 0.0, 0.0
         else:
             Xa, Da, Xb, Db, dt = step
             inv_dt, mu = 1.0 / dt, self.mu
-        assemble_contact(X, D, T, T if TR is None else TR, self.model.conn, self.elements, self.hhalf, self.cpN, self.cpw, self.penalty,
-                         r.kind, r.params, r.grid, pos, f6, data, want_tangent, self.stats, cp_out,
-                         Xa, Da, Xb, Db, inv_dt, mu, self.v_reg, cn, road_ceiling(r))
+            if self.history_size:
+                kt = self.tread_stiffness
+                H0 = np.zeros(shape) if H0 is None else np.asarray(H0, float).reshape(shape)
+                H1 = np.zeros(shape) if H1 is None else H1.reshape(shape)
+        if kt == 0.0:
+            H0 = H1 = np.zeros((0, 0, 3))
+        assemble_contact(X, D, T, T if TR is None else TR, self.model.conn, self.elements, self.hhalf, self.cpN,
+                         self.cpw, self.penalty, r.kind, r.params, r.grid, pos, f6, data, want_tangent, self.stats,
+                         cp_out, Xa, Da, Xb, Db, inv_dt, mu, self.v_reg, cn, kt, H0, H1, road_ceiling(r))
 
     def patch(self, X, D):
         """Contact points at a configuration: (x, y, pressure [Pa], gap [m]) of each, (n, 4).
@@ -329,19 +433,21 @@ class Contact:
         scratch = np.zeros((model.n_nodes, 6))
         self._run(X, D, T, dofs.pos, scratch, data, True)
 
-    def force_step(self, model, X0, D0, X1, D1, lam, dt):
-        """Contact over a time step: normal force at the midpoint, friction from the slip."""
+    def force_step(self, model, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
+        """Contact over a time step: normal force at the midpoint, friction from the
+        tangential motion.  The brush law's deflections: H0 (history_size, 3) at the start
+        (None: zero), H1 receives those at the end (when given)."""
         f6 = np.zeros((model.n_nodes, 6))
         T = np.zeros((model.n_nodes, 3, 2))
         self._run(0.5 * (X0 + X1), 0.5 * (D0 + D1), T, np.zeros((0, 20, 20), np.int64), f6, np.zeros(0), False,
-                  step=(X0, D0, X1, D1, dt))
+                  step=(X0, D0, X1, D1, dt), H0=H0, H1=H1)
         return f6
 
-    def tangent_step(self, model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data):
+    def tangent_step(self, model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
         """-d f / d q_{n+1} of :meth:`force_step`, reduced with the midpoint basis."""
         scratch = np.zeros((model.n_nodes, 6))
         self._run(0.5 * (X0 + X1), 0.5 * (D0 + D1), TL, dofs.pos, scratch, data, True, step=(X0, D0, X1, D1, dt),
-                  cn=0.5, TR=TR)
+                  cn=0.5, TR=TR, H0=H0)
 
     @property
     def active_points(self):

@@ -41,13 +41,15 @@ class DynamicState:
     V: np.ndarray     # (nn, 3) [m/s]
     W: np.ndarray     # (nn, 3) director rates [1/s]
     T: np.ndarray = None   # (nn, 3, 2) nodal bases orthogonal to D
+    H: np.ndarray = None   # (k, 3) state of the loads (brush friction: tread deflections [m]); None: zero
 
     def __post_init__(self):
         if self.T is None:
             self.T = nodal_bases(self.D)
 
     def copy(self):
-        return DynamicState(self.t, self.X.copy(), self.D.copy(), self.V.copy(), self.W.copy(), self.T.copy())
+        return DynamicState(self.t, self.X.copy(), self.D.copy(), self.V.copy(), self.W.copy(), self.T.copy(),
+                            None if self.H is None else self.H.copy())
 
     @classmethod
     def at_rest(cls, model, X=None, D=None, t=0.0):
@@ -130,10 +132,12 @@ class MidpointIntegrator:
         mean velocity of the last step), else as "velocity".  The midpoint rule does not
         damp its highest frequencies, and the end velocities of nodes held by contact and
         friction alternate in sign from step to step while the positions move smoothly;
-        the chord follows the positions and starts the slip velocities of the friction
-        law within its regularisation width, where the endpoint velocity does not (about
-        half the Newton iterations and a tenth of the factorizations in the cleat run).
-        Only the starting guess changes: convergence is judged on the same residual.
+        the chord follows the positions and starts the slip velocities of the viscous
+        friction law within its regularisation width, where the endpoint velocity does
+        not (with that law, about half the Newton iterations and a tenth of the
+        factorizations in the cleat run; with the brush law, whose force depends on the
+        positions only, the two starts cost the same).  Only the starting guess changes:
+        convergence is judged on the same residual.
     broyden : bool
         With a reused factorization, correct its steps by Broyden's (good) rank-one
         updates from the steps already taken in this step (default True; False: plain
@@ -181,6 +185,7 @@ class MidpointIntegrator:
         self._lu = None
         self.linear = LinearSolver(linear_solver, linear_precision)
         self.size = float(np.ptp(model.X0, axis=0).max())
+        self.n_history = 0 if loads is None else int(loads.history_size())
         self.held_trans = ~free[:, :3]
         self.held_dir = ~free[:, 3]
         if motion is not None:
@@ -249,6 +254,13 @@ class MidpointIntegrator:
         else:
             E0 = element_strains(X0, D0, m.conn, m.s0)
         E1 = np.empty_like(E0)      # strains at the iterate, written by each residual
+        # the loads' state (brush friction): at the start, and at the iterate (written by
+        # each residual; the last one is that of the accepted iterate)
+        nh = self.n_history
+        H0 = np.zeros((nh, 3)) if state.H is None else state.H
+        if H0.shape != (nh, 3):
+            raise ModelError(f"the state carries load history of shape {H0.shape}, the loads need ({nh}, 3)")
+        H1 = np.zeros((nh, 3))
         lam = self.load_factor(state.t + 0.5 * dt)
         res = []
         nfact = 0
@@ -262,7 +274,7 @@ class MidpointIntegrator:
         # steel cantilever vibrating at strains of 1e-7 lies at 3e-8 of its scale).  It
         # hardly changes within a step, and estimating it costs as much as the shell force
         noise, have_noise = 0.0, False
-        r5, r6, _, scale, _ = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, noise, E1)
+        r5, r6, _, scale, _ = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, noise, E1, H0, H1)
         rf = r5.ravel()[dofs.free_flat]
         rn = float(np.linalg.norm(rf))
         for it in range(self.max_iter + 1):
@@ -281,14 +293,14 @@ class MidpointIntegrator:
                 W1 = 2.0 * (D1 - D0) / dt - W0
                 V1[self.held_trans] = 0.0
                 W1[self.held_dir] = 0.0
-                new = DynamicState(t1, X1, D1, V1, W1, T1)
+                new = DynamicState(t1, X1, D1, V1, W1, T1, H1 if nh else None)
                 self._last = (new, V0, W0, E1)
                 return new, StepInfo(True, it, nfact, res, "converged", r6)
             if it == self.max_iter:
                 break
             if refresh:
                 # the Jacobian is assembled only when it is factorized anew
-                data = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, True, noise)[2]
+                data = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, True, noise, None, H0)[2]
                 try:
                     self._lu = self.linear.factorize(dofs.matrix(data))
                 except RuntimeError as exc:
@@ -327,7 +339,8 @@ class MidpointIntegrator:
             for _ in range(6 if rn > 1e-6 * scale else 1):
                 Xt = X1 + alpha * full[:, :3]
                 Dt, Tt = update_directors(D1, T1, alpha * full[:, 3:])
-                r5t, r6t, _, scale_t, _ = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False, noise, E1)
+                r5t, r6t, _, scale_t, _ = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False, noise, E1,
+                                                         H0, H1)
                 rft = r5t.ravel()[dofs.free_flat]
                 rnt = float(np.linalg.norm(rft))
                 if rnt <= (1.0 - 1e-4 * alpha) * rn or rnt <= 10.0 * noise:
@@ -357,10 +370,13 @@ class MidpointIntegrator:
                               f"no convergence in {self.max_iter} iterations at t = {t1:.6g} s "
                               f"(residual {res[-1]:.3e})")
 
-    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None, E1=None):
+    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None, E1=None, H0=None,
+                  H1=None):
         """Reduced residual r5, full residual r6, tangent data (if wanted), force scale and
         the round-off size of the residual (``noise_est`` when given, else estimated).
-        ``E1`` (ne, NF), if given, receives the strains at (X1, D1) (force path only)."""
+        ``E1`` (ne, NF), if given, receives the strains at (X1, D1) (force path only).
+        H0: the loads' state at the start of the step (None: zero); H1, if given,
+        receives it at (X1, D1)."""
         m, dofs = self.model, self.dofs
         Xm = 0.5 * (X0 + X1)
         Dm = 0.5 * (D0 + D1)
@@ -383,13 +399,13 @@ class MidpointIntegrator:
         r6 = inertia + f6
         ext = np.zeros_like(f6)
         if self.loads is not None:
-            ext = self.loads.force_step(X0, D0, X1, D1, lam, dt)
+            ext = self.loads.force_step(X0, D0, X1, D1, lam, dt, H0, H1)
             r6 -= ext
         r5 = _reduce(r6, Tm)
         if want_tangent:
             self.mass.add_tangent(2.0 / dt ** 2, Tm, T1, pos, data)
             if self.loads is not None:
-                self.loads.add_tangent_step(X0, D0, X1, D1, Tm, T1, lam, dt, dofs, data)
+                self.loads.add_tangent_step(X0, D0, X1, D1, Tm, T1, lam, dt, dofs, data, H0)
             # derivative of the projector onto the plane orthogonal to d_{n+1/2}
             _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
         scale = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import Contact
+from .contact import DEFAULT_TREAD_STIFFNESS, Contact
 from .director import nodal_bases
 from .dynamics import DynamicState, MidpointIntegrator, advance
 from .errors import ConvergenceError, ModelError
@@ -60,7 +60,7 @@ OUTPUT_NAMES = ("force", "moment", "contact_force", "deflection", "contact_point
                 "kinetic", "strain", "pressure_potential", "time")
 
 _MAGIC = b"SHELLTIRE-STATE\x00"
-_FORMAT = 1
+_FORMAT = 2
 
 
 @dataclass
@@ -95,7 +95,10 @@ class TireForceElement:
     gravity : float
         Gravity acting on the tire's own mass along -Z [m/s^2] (0 to switch it off).
     v_reg : float
-        Friction regularisation velocity [m/s].
+        Friction regularisation velocity of the "viscous" law [m/s].
+    friction_model, tread_stiffness :
+        The friction law and the brush law's tread stiffness [N/m^3] (see
+        :class:`tire_core.contact.Contact`; default the brush law, 1e8 N/m^3).
     rtol : float
         Newton tolerance of the time steps, relative to the largest of the inertia,
         internal and external force norms (default ``rolling.DEFAULT_RTOL`` = 1e-3, where
@@ -109,7 +112,8 @@ class TireForceElement:
 
     def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
                  penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
-                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=DEFAULT_RTOL, max_iter=20, max_halvings=4):
+                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=DEFAULT_RTOL, max_iter=20, max_halvings=4,
+                 friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS):
         for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
                             ("gravity", gravity, 0.0)):
             if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):
@@ -127,7 +131,8 @@ class TireForceElement:
         self.gravity = float(gravity)
         self.max_halvings = int(max_halvings)
         self.contact = Contact(m, self.road, penalty, elements=tire.contact_elements, points=int(contact_points),
-                               friction=friction, v_reg=v_reg)
+                               friction=friction, v_reg=v_reg, friction_model=friction_model,
+                               tread_stiffness=tread_stiffness)
         self.pressure = Pressure(m, pressure, closure=tire.rim_band(), follow_load_factor=False)
         self.loads = Loads(m).add(self.pressure).add(self.contact)
         self.mass = MassMatrix(m)
@@ -142,7 +147,8 @@ class TireForceElement:
         self.settings = dict(pressure=self.pressure_value, road=repr(self.road), friction=float(friction),
                              damping=float(damping), penalty=float(penalty), contact_points=int(contact_points),
                              dt=self.dt, gravity=self.gravity, v_reg=float(v_reg), rtol=float(rtol),
-                             max_iter=int(max_iter), max_halvings=self.max_halvings)
+                             max_iter=int(max_iter), max_halvings=self.max_halvings,
+                             friction_model=friction_model, tread_stiffness=float(tread_stiffness))
         h = hashlib.sha256()
         for a in (m.X0, m.D0, m.conn, m.thickness):
             h.update(np.ascontiguousarray(a).tobytes())
@@ -364,13 +370,14 @@ def _copy_outputs(o):
 
 
 # -- serialization ---------------------------------------------------------------------------
-_ARRAYS = ("X", "D", "V", "W", "T")
+_ARRAYS = ("X", "D", "V", "W", "T", "H")
 
 
 def state_to_bytes(s):
     """Serialize a :class:`ForceElementState`: magic, format, a JSON header, float64 data."""
     d = s.dynamic
-    arrays = [np.ascontiguousarray(getattr(d, k), "<f8") for k in _ARRAYS]
+    H = np.zeros((0, 3)) if d.H is None else d.H
+    arrays = [np.ascontiguousarray(H if k == "H" else getattr(d, k), "<f8") for k in _ARRAYS]
     t0, c0, q0, v, w = s.rim
     out = {k: (val.tolist() if isinstance(val, np.ndarray) else val) for k, val in (s.outputs or {}).items()}
     header = {"format": _FORMAT, "fingerprint": s.fingerprint, "t": float(d.t),
@@ -418,13 +425,14 @@ def state_from_bytes(blob, n_nodes=None):
     if pos != len(blob) or set(arrays) != set(_ARRAYS):
         raise ModelError(f"malformed ShellTire state: {len(blob) - pos} trailing bytes, arrays {sorted(arrays)}")
     nn = arrays["X"].shape[0]
-    want = {"X": (nn, 3), "D": (nn, 3), "V": (nn, 3), "W": (nn, 3), "T": (nn, 3, 2)}
+    want = {"X": (nn, 3), "D": (nn, 3), "V": (nn, 3), "W": (nn, 3), "T": (nn, 3, 2), "H": (arrays["H"].shape[0], 3)}
     if any(arrays[k].shape != want[k] for k in want) or (n_nodes is not None and nn != n_nodes):
         raise ModelError(f"ShellTire state arrays of shapes {[arrays[k].shape for k in _ARRAYS]} do not fit a "
                          f"model of {n_nodes if n_nodes is not None else nn} nodes")
     for k in ("force", "moment", "contact_force"):
         if k in outputs:
             outputs[k] = np.asarray(outputs[k], float)
-    dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"])
+    H = arrays["H"]
+    dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"], H if H.size else None)
     rim = (float(t0), np.asarray(c0, float), np.asarray(q0, float), np.asarray(v, float), np.asarray(w, float))
     return ForceElementState(dyn, rim, outputs, fp)

@@ -95,28 +95,51 @@ class Loads:
         quads = [ld.closure for ld in self.extra if getattr(ld, "closure", None) is not None and len(ld.closure)]
         return np.vstack(quads) if quads else None
 
-    def force_step(self, X0, D0, X1, D1, lam, dt):
+    def history_size(self):
+        """Rows (of 3) of state that the loads carry over steps (the brush friction's
+        tread deflections), stacked in the order the loads were added."""
+        return sum(getattr(ld, "history_size", 0) for ld in self.extra)
+
+    def _histories(self, H0, H1):
+        """(load, its rows of H0, of H1) for the loads with history."""
+        out, k = [], 0
+        for ld in self.extra:
+            n = getattr(ld, "history_size", 0)
+            if n:
+                out.append((ld, None if H0 is None else H0[k:k + n], None if H1 is None else H1[k:k + n]))
+                k += n
+        return out
+
+    def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
         """External force for a time step from (X0, D0) to (X1, D1): at the midpoint, or a
-        load's own ``force_step`` (a discrete gradient, friction) where it has one."""
+        load's own ``force_step`` (a discrete gradient, friction) where it has one.  H0
+        (history_size(), 3): the loads' state at the start (None: zero); H1, if given,
+        receives it at the end."""
         Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
         f = lam * self.dead
         if np.any(self.moment):
             f[:, 3:] += lam * np.cross(self.moment, Dm)
+        hist = {id(ld): (h0, h1) for ld, h0, h1 in self._histories(H0, H1)}
         for ld in self.extra:
-            if hasattr(ld, "force_step"):
+            if id(ld) in hist:
+                f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt, *hist[id(ld)])
+            elif hasattr(ld, "force_step"):
                 f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt)
             else:
                 f += ld.force(self.model, Xm, Dm, lam)
         return f
 
-    def add_tangent_step(self, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data):
+    def add_tangent_step(self, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
         """Add ``-d f_ext / d q_{n+1}`` of :meth:`force_step` into the tangent data: a load's
         own ``tangent_step``, else half its tangent at the midpoint."""
         Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
         half = np.zeros_like(data)
         self._moment_tangent(TL, lam, dofs, half)
+        hist = {id(ld): h0 for ld, h0, _ in self._histories(H0, None)}
         for ld in self.extra:
-            if hasattr(ld, "tangent_step"):
+            if id(ld) in hist:
+                ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, hist[id(ld)])
+            elif hasattr(ld, "tangent_step"):
                 ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data)
             else:
                 ld.tangent(self.model, Xm, Dm, TL, lam, dofs, half)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import Contact
+from .contact import DEFAULT_TREAD_STIFFNESS, Contact
 from .dynamics import DynamicState, MidpointIntegrator, advance
 from .errors import ConvergenceError, ModelError
 from .experiments import DEFAULT_PENALTY, inflate, lowest_point, press
@@ -79,7 +79,7 @@ class RollingSetup:
 
     def __init__(self, tire, pressure=2.5e5, deflection=0.02, road=None, speed=5.0, slip=0.0,
                  friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY, points=3,
-                 v_reg=0.05, rtol=DEFAULT_RTOL):
+                 v_reg=0.05, rtol=DEFAULT_RTOL, friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
         m = tire.model
@@ -96,7 +96,8 @@ class RollingSetup:
         self.static_force = pr.force[-1]
         self.road = Flat(self.ground) if road is None else road
         self.contact = Contact(m, self.road, penalty, elements=tire.contact_elements, points=points,
-                               friction=friction, v_reg=v_reg)
+                               friction=friction, v_reg=v_reg, friction_model=friction_model,
+                               tread_stiffness=tread_stiffness)
         self.pressure = Pressure(m, pressure, closure=tire.rim_band(), follow_load_factor=False)
         self.loads = Loads(m).add(self.pressure).add(self.contact)
         self.rim = RimMotion(tire)
