@@ -15,6 +15,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 
 from tire_core.experiments import inflate, lowest_point, press  # noqa: E402
 from tire_core.force_element import TireForceElement  # noqa: E402
+from tire_core.rolling import DEFAULT_DYNAMIC_CONTACT_POINTS  # noqa: E402
 from tire_core.tire import build_tire  # noqa: E402
 
 MESH = {"mesh.n_around": 32, "mesh.n_across": 8}
@@ -122,7 +123,7 @@ def test_the_fmu_validates_and_names_its_variables_with_units(fmu_file, md):
 def test_static_force_matches_the_standalone_solver(md, unzipdir, vr, tire, first_contact):
     """At a rim height 20 mm below first contact, Fz of the FMU is within 0.5 % of the
     standalone press-down (tire_core.experiments.press) to the same deflection."""
-    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=3)
+    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS)
     t = Tire(md, unzipdir, vr, gravity=0.0).init(rim__pos__z=first_contact - DEFLECTION)
     Fz0 = t.get("rim.force.z")[0]
     for _ in range(3):

@@ -7,6 +7,7 @@ import pytest
 from tire_core.errors import ConvergenceError, ModelError
 from tire_core.experiments import inflate, lowest_point, press
 from tire_core.force_element import TireForceElement, state_from_bytes, state_to_bytes
+from tire_core.rolling import DEFAULT_DYNAMIC_CONTACT_POINTS
 from tire_core.rotation import quat_from_rotvec
 from tire_core.tire import build_tire
 
@@ -33,7 +34,7 @@ def rolling(R0, z, v=2.0):
 def test_static_start_matches_the_standalone_press_down(tire, first_contact):
     """The rim force after initialization at a rim height equals the static press-down
     of tire_core.experiments.press to the same deflection, and stays there at rest."""
-    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=3)
+    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS)
     fe = TireForceElement(tire, gravity=0.0).initialize([0.0, 0.0, first_contact - DEFLECTION])
     Fz = fe.outputs["force"][2]
     assert Fz == pytest.approx(ref.force[-1, 2], rel=1e-4)

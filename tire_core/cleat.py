@@ -12,12 +12,14 @@ import sys
 
 import numpy as np
 
-from .rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, cleat_setup, free_rolling_slip, run
+from .rolling import (DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FRICTION, cleat_setup,
+                      free_rolling_slip, run)
 from .tire import build_tire
 
 
 def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=0.02, pressure=2.5e5,
-              friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, points=3, progress=None, calibrate=True):
+              friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, points=DEFAULT_DYNAMIC_CONTACT_POINTS, progress=None,
+              calibrate=True):
     """Fixed-axle cleat run; returns the :class:`~tire_core.rolling.RollingRun`.
 
     The axle starts ``cleat_x`` before the cleat (default: 10 mm more than the distance

@@ -41,7 +41,7 @@ from .mass import MassMatrix
 from .pressure import Pressure
 from .rim import RimMotion, rim_load
 from .road import Flat, make_road
-from .rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, DEFAULT_RTOL
+from .rolling import DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FRICTION, DEFAULT_RTOL
 from .rotation import quat_to_matrix
 from .constraints import Constraints
 from .static import State, solve_static
@@ -53,8 +53,6 @@ QUATERNION_TOLERANCE = 1e-6
 #: internal step of the dynamics [s]: resolves the belt modes up to about 500 Hz with
 #: 20 steps per period, and a 20 mm cleat at 40 km/h with 18 steps
 DEFAULT_STEP = 1e-4
-#: contact points per element edge in dynamics (in-element points, DESIGN.md point 5)
-DEFAULT_DYNAMIC_CONTACT_POINTS = 3
 
 OUTPUT_NAMES = ("force", "moment", "contact_force", "deflection", "contact_points", "iterations",
                 "kinetic", "strain", "pressure_potential", "time")

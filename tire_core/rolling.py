@@ -25,6 +25,12 @@ DEFAULT_FRICTION = 1.0
 #: 0.1-0.2; beta = 1.5e-4 s gives a damping ratio beta*omega/2 of 0.05 at 100 Hz, the range
 #: of the tire's first belt modes, so the ringing after a cleat decays in a few periods.
 DEFAULT_DAMPING = 1.5e-4
+#: contact points per element edge in dynamics (in-element points, DESIGN.md point 5).
+#: 4 would be more accurate on the cleat (on 96 x 20, 3 per edge, 10.5 mm apart, put a
+#: -1000 N excursion into the 20 km/h cleat's Fx that 4 and the 128 x 26 mesh do not
+#: show), but on a 32 x 8 mesh 4 points meet the cleat's concave foot, where the
+#: closest-point search does not converge, and the step fails there
+DEFAULT_DYNAMIC_CONTACT_POINTS = 3
 #: default Newton tolerance of rolling and co-simulation steps, relative to the force scale
 #: (about 6.6 kN for the default tire at 2.5 bar, so 1e-3 leaves 6.6 N of imbalance over
 #: all unknowns).  In the 20 km/h cleat run (96 x 20, dt = 1e-4 s, bench/study_cleat.py)
@@ -78,8 +84,9 @@ class RollingSetup:
     """
 
     def __init__(self, tire, pressure=2.5e5, deflection=0.02, road=None, speed=5.0, slip=0.0,
-                 friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY, points=3,
-                 v_reg=0.05, rtol=DEFAULT_RTOL, friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS):
+                 friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY,
+                 points=DEFAULT_DYNAMIC_CONTACT_POINTS, v_reg=0.05, rtol=DEFAULT_RTOL, friction_model="brush",
+                 tread_stiffness=DEFAULT_TREAD_STIFFNESS):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
         m = tire.model
@@ -152,16 +159,27 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
                       np.array(out["c"]), np.array(out["fr"]), np.array(out["it"]), time.perf_counter() - t0)
 
 
-def free_rolling_slip(tire, speed, pressure=2.5e5, deflection=0.02, window=0.01, dt=2e-4, trial=(0.0, 0.03), **kw):
+#: distance rolled in each run of :func:`free_rolling_slip` [m]
+FREE_ROLLING_DISTANCE = 0.25
+
+
+def free_rolling_slip(tire, speed, pressure=2.5e5, deflection=0.02, window=None, dt=2e-4, trial=(0.0, 0.03), **kw):
     """Spin slip at which the rim carries no torque (free rolling), relative to the
     estimate ``speed / R_e`` of :class:`RollingSetup`.
 
-    Two short runs on flat ground at the trial slips; the mean rim moment about the axle
-    over the second half of each window is interpolated to zero (secant).  The estimate
+    Two runs on flat ground at the trial slips; the mean rim moment about the axle over
+    the second half of each window is interpolated to zero (secant).  The estimate
     R_e = R_0 - deflection/3 of a stiff-belted tire is off by a few per cent for the
     default tire, whose belt stretches, and a few per cent of slip is a large
-    longitudinal force.
+    longitudinal force.  The window (default: the time to roll
+    :data:`FREE_ROLLING_DISTANCE`, at least 10 ms) lets the brush law's tread deflections
+    settle: they start at zero and reach their rolling state once the tread has passed
+    through the whole patch (84 mm for the default tire at 20 mm deflection), so the
+    second half of the window begins after 1.5 passages.
     """
+    if window is None:
+        window = max(0.01, FREE_ROLLING_DISTANCE / abs(speed)) if speed else 0.01
+    window = dt * max(1, int(round(window / dt)))
     My = []
     for slip in trial:
         s = RollingSetup(tire, pressure, deflection, None, speed, slip=slip, **kw)
