@@ -2,7 +2,7 @@
 what each setting costs (issue 4).
 
 The bench_cleat scenario (10 x 20 mm cleat at 20 km/h, free-rolling spin, cleat meeting
-the tread after a 5 ms run-in, 50 ms window over its passage), run
+the tread after a 30 ms run-in, 50 ms window over its passage), run
 
 * on the default 96 x 20 mesh at several time steps, against the smallest step;
 * at dt = 1e-4 s on several meshes, against the finest mesh.
@@ -28,7 +28,7 @@ from tire_core.tire import build_tire
 SPEED = 20 / 3.6
 
 
-def cleat_window(n_around, n_across, dt, run_in=0.005, window=0.05, slip=None):
+def cleat_window(n_around, n_across, dt, run_in=0.03, window=0.05, slip=None):
     """One bench_cleat run; returns (RollingRun of the window, slip, wall time of the window)."""
     tire = build_tire(n_around=n_around, n_across=n_across)
     if slip is None:
