@@ -98,7 +98,8 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
         road is a tangential spring whose deflection u (H0 at the start of the step, H1
         at its end, (nc, npt, 3)) grows with the tangential motion chi_b - chi_a and is
         capped at ``mu f_n / (kt A)`` (return mapping); the force is ``-kt A (u0 + u1)/2``,
-        the discrete gradient of the spring energy while the point sticks.  H1 is zero
+        the discrete gradient of the spring energy while the point sticks on a road
+        whose normal does not turn (flat ground).  H1 is zero
         for the points out of contact.  With kt = 0 the velocity-regularised law above
         acts, and H0, H1 may be empty.
     ceiling : an upper bound of the road height (:func:`road_ceiling`).  The points of an
