@@ -77,6 +77,24 @@ def test_closest_point_matches_brute_force(name):
         assert np.isclose(np.linalg.norm(n), 1.0)
 
 
+def test_closest_point_converges_deep_inside_a_cleat():
+    """Tread points pressed 2-14 mm into the 10 x 20 mm cleat, where the squared distance
+    to the road is not convex (between top and flanks): the iteration converges to a
+    local minimum of the distance, which is no farther than the start (the road point
+    straight above, at the depth) and no nearer than the nearest point of a dense
+    search."""
+    road = Cleat(0.01, 0.02, x=0.0, edge=0.002)
+    xs = np.linspace(-0.05, 0.05, 200001)
+    hs = road.height(xs, np.zeros_like(xs))
+    for px in np.linspace(-0.0095, 0.0095, 11):
+        for depth in (0.002, 0.005, 0.009, 0.014):
+            pz = float(road.height(np.array(px), np.array(0.0))) - depth
+            x, y, g, n, H, ok = closest_point(road.kind, road.params, road.grid, px, 0.0, pz)
+            assert ok, f"no convergence at x = {px:.4f}, {depth * 1e3:.0f} mm deep"
+            d = np.sqrt((xs - px) ** 2 + (hs - pz) ** 2)
+            assert d.min() - 1e-7 <= -g <= depth + 1e-12
+
+
 def test_bad_road_specs_are_refused():
     with pytest.raises(ModelError, match="width"):
         Cleat(0.01, -0.02)

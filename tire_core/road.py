@@ -237,6 +237,11 @@ def road_eval_many(kind, prm, grid, x, y):
 def closest_point(kind, prm, grid, px, py, pz):
     """Road point nearest to p, by Newton's method on the squared distance (eq. 15).
 
+    Where the squared distance is not convex (a point deep below a bump such as a cleat,
+    between its top and its flanks) the step uses the Hessian shifted to be positive
+    definite (Levenberg-Marquardt) and is halved until the distance falls, so the
+    iteration reaches a local minimum from the vertical projection.
+
     Returns
     -------
     x, y : coordinates of the nearest road point
@@ -247,7 +252,7 @@ def closest_point(kind, prm, grid, px, py, pz):
     """
     x, y = px, py
     ok = False
-    for it in range(30):
+    for it in range(60):
         h, hx, hy, hxx, hxy, hyy = road_eval(kind, prm, grid, x, y)
         dz = h - pz
         gx = x - px + dz * hx
@@ -255,18 +260,30 @@ def closest_point(kind, prm, grid, px, py, pz):
         a11 = 1.0 + hx * hx + dz * hxx
         a12 = hx * hy + dz * hxy
         a22 = 1.0 + hy * hy + dz * hyy
-        det = a11 * a22 - a12 * a12
-        if a11 <= 0.0 or det <= 0.0:
-            # not convex here: a damped gradient step towards the minimum
-            sx, sy = -0.5 * gx, -0.5 * gy
-        else:
-            sx = -(a22 * gx - a12 * gy) / det
-            sy = -(-a12 * gx + a11 * gy) / det
-        x += sx
-        y += sy
+        # Newton's step; where the squared distance is not convex (a point deep below a
+        # bump, between its top and its flanks) on the Hessian shifted to be positive
+        # definite (Levenberg-Marquardt)
+        lmin = 0.5 * (a11 + a22 - np.sqrt((a11 - a22) ** 2 + 4.0 * a12 * a12))
+        lam = 0.0 if lmin > 0.0 else 1.0 - lmin
+        b11, b22 = a11 + lam, a22 + lam
+        det = b11 * b22 - a12 * a12
+        sx = -(b22 * gx - a12 * gy) / det
+        sy = -(-a12 * gx + b11 * gy) / det
         if abs(sx) + abs(sy) < 1e-13 * (1.0 + abs(x) + abs(y)):
-            ok = True
+            x += sx
+            y += sy
+            ok = lam == 0.0
             break
+        # halved until the squared distance falls
+        f0 = (x - px) ** 2 + (y - py) ** 2 + dz * dz
+        alpha = 1.0
+        for _ in range(40):
+            h1 = road_eval(kind, prm, grid, x + alpha * sx, y + alpha * sy)[0]
+            if (x + alpha * sx - px) ** 2 + (y + alpha * sy - py) ** 2 + (h1 - pz) ** 2 <= f0 * (1.0 + 1e-12):
+                break
+            alpha *= 0.5
+        x += alpha * sx
+        y += alpha * sy
     h, hx, hy, hxx, hxy, hyy = road_eval(kind, prm, grid, x, y)
     m = np.sqrt(1.0 + hx * hx + hy * hy)
     n = np.array([-hx / m, -hy / m, 1.0 / m])
