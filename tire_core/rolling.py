@@ -25,12 +25,10 @@ DEFAULT_FRICTION = 1.0
 #: 0.1-0.2; beta = 1.5e-4 s gives a damping ratio beta*omega/2 of 0.05 at 100 Hz, the range
 #: of the tire's first belt modes, so the ringing after a cleat decays in a few periods.
 DEFAULT_DAMPING = 1.5e-4
-#: contact points per element edge in dynamics (in-element points, DESIGN.md point 5).
-#: 4 would be more accurate on the cleat (on 96 x 20, 3 per edge, 10.5 mm apart, put a
-#: -1000 N excursion into the 20 km/h cleat's Fx that 4 and the 128 x 26 mesh do not
-#: show), but on a 32 x 8 mesh 4 points meet the cleat's concave foot, where the
-#: closest-point search does not converge, and the step fails there
-DEFAULT_DYNAMIC_CONTACT_POINTS = 3
+#: contact points per element edge in dynamics (in-element points, DESIGN.md point 5):
+#: on the default 96 x 20 mesh 3 per edge (10.5 mm apart) put a -1000 N excursion into
+#: the 20 km/h cleat's Fx that 4 (7 mm) and the 128 x 26 mesh do not show
+DEFAULT_DYNAMIC_CONTACT_POINTS = 4
 #: default Newton tolerance of rolling and co-simulation steps, relative to the force scale
 #: (about 6.6 kN for the default tire at 2.5 bar, so 1e-3 leaves 6.6 N of imbalance over
 #: all unknowns).  In the 20 km/h cleat run (96 x 20, dt = 1e-4 s, bench/study_cleat.py)
