@@ -265,13 +265,18 @@ def test_invalid_inputs_give_fmi2error_naming_the_value(md, unzipdir, vr, first_
     t.s.freeInstance()
 
 
-def test_bad_parameters_fail_initialization_with_an_error(md, unzipdir, vr, first_contact):
-    t = Tire(md, unzipdir, vr, **{"road.type": "gravel"})
+@pytest.mark.parametrize("par, value, message", [
+    ("road.type", "gravel", "road.type = 'gravel'"),
+    ("contact.friction_model", "sticky", "friction model 'sticky' is not one of brush, viscous"),
+    ("contact.tread_stiffness", -1.0, "tread stiffness = -1.0 must be finite and > 0"),
+])
+def test_bad_parameters_fail_initialization_with_an_error(md, unzipdir, vr, first_contact, par, value, message):
+    t = Tire(md, unzipdir, vr, **{par: value})
     LOG.clear()
     with pytest.raises(FMICallException) as e:
         t.init(rim__pos__z=first_contact - 0.01)
     assert e.value.status == 3
-    assert any("road.type = 'gravel'" in m for _, m in LOG)
+    assert any(message in m for _, m in LOG), LOG
     t.s.freeInstance()
 
 

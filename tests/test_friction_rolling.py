@@ -140,6 +140,22 @@ def test_friction_input_is_checked():
         Contact(m, Flat(), 1e9, friction=0.5, tread_stiffness=-1.0)
 
 
+def test_a_state_without_the_tread_deflections_of_the_loads_is_refused():
+    """The brush law's tread deflections are part of the state: a state carrying another
+    number of them (from another contact set-up) is refused, with both shapes named."""
+    from tire_core.dynamics import DynamicState
+    X, c = rectangle(0.1, 0.1, 2, 2)
+    m = ShellModel(X, c, Section(0.004, Isotropic(1e7, 0.4, density=1000.0)))
+    integ = MidpointIntegrator(m, loads=Loads(m).add(Contact(m, Flat(-0.01), 1e9, points=3, friction=0.8)))
+    assert integ.n_history == 4 * 9
+    st = DynamicState.at_rest(m)
+    st.H = np.zeros((5, 3))
+    with pytest.raises(ModelError, match=r"load history of shape \(5, 3\), the loads need \(36, 3\)"):
+        integ.step(st, 1e-3)
+    st.H = None                                  # none: all zero, accepted
+    assert integ.step(st, 1e-3)[0] is not None
+
+
 @pytest.fixture(scope="module")
 def tire():
     return build_tire(n_around=32, n_across=8)
