@@ -101,14 +101,13 @@ class Loads:
         return sum(getattr(ld, "history_size", 0) for ld in self.extra)
 
     def _histories(self, H0, H1):
-        """(load, its rows of H0, of H1) for the loads with history."""
-        out, k = [], 0
+        """Each load with its rows of H0 and H1 (None for a load without history)."""
+        k = 0
         for ld in self.extra:
             n = getattr(ld, "history_size", 0)
-            if n:
-                out.append((ld, None if H0 is None else H0[k:k + n], None if H1 is None else H1[k:k + n]))
-                k += n
-        return out
+            rows = slice(k, k + n)
+            k += n
+            yield ld, n, (None if H0 is None else H0[rows]), (None if H1 is None else H1[rows])
 
     def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
         """External force for a time step from (X0, D0) to (X1, D1): at the midpoint, or a
@@ -119,10 +118,9 @@ class Loads:
         f = lam * self.dead
         if np.any(self.moment):
             f[:, 3:] += lam * np.cross(self.moment, Dm)
-        hist = {id(ld): (h0, h1) for ld, h0, h1 in self._histories(H0, H1)}
-        for ld in self.extra:
-            if id(ld) in hist:
-                f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt, *hist[id(ld)])
+        for ld, n, h0, h1 in self._histories(H0, H1):
+            if n:
+                f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1)
             elif hasattr(ld, "force_step"):
                 f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt)
             else:
@@ -135,10 +133,9 @@ class Loads:
         Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
         half = np.zeros_like(data)
         self._moment_tangent(TL, lam, dofs, half)
-        hist = {id(ld): h0 for ld, h0, _ in self._histories(H0, None)}
-        for ld in self.extra:
-            if id(ld) in hist:
-                ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, hist[id(ld)])
+        for ld, n, h0, _ in self._histories(H0, None):
+            if n:
+                ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, h0)
             elif hasattr(ld, "tangent_step"):
                 ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data)
             else:

@@ -177,7 +177,6 @@ def free_rolling_slip(tire, speed, pressure=2.5e5, deflection=0.02, window=None,
     """
     if window is None:
         window = max(0.01, FREE_ROLLING_DISTANCE / abs(speed)) if speed else 0.01
-    window = dt * max(1, int(round(window / dt)))
     My = []
     for slip in trial:
         s = RollingSetup(tire, pressure, deflection, None, speed, slip=slip, **kw)
