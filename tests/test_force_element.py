@@ -128,7 +128,7 @@ def test_a_failed_step_leaves_the_state_as_it_was(tire, first_contact):
     assert after.dynamic.t == before.dynamic.t
     assert np.array_equal(after.dynamic.X, before.dynamic.X)
     assert np.array_equal(after.dynamic.V, before.dynamic.V)
-    assert np.array_equal(after.rim[3], before.rim[3])
+    assert np.array_equal(after.rim, before.rim)
     assert np.array_equal(fe.outputs["force"], before.outputs["force"])
 
 

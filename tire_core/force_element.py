@@ -26,8 +26,6 @@ bit-identical outputs.
 """
 import hashlib
 import json
-import struct
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +43,7 @@ from .rolling import DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FR
 from .rotation import quat_to_matrix
 from .constraints import Constraints
 from .static import State, solve_static
+from .state_io import ForceElementState, state_from_bytes, state_to_bytes  # noqa: F401 (re-exported)
 
 #: standard gravity [m/s^2] (ISO 80000-3)
 STANDARD_GRAVITY = 9.80665
@@ -56,19 +55,6 @@ DEFAULT_STEP = 1e-4
 
 OUTPUT_NAMES = ("force", "moment", "contact_force", "deflection", "contact_points", "iterations",
                 "kinetic", "strain", "pressure_potential", "time")
-
-_MAGIC = b"SHELLTIRE-STATE\x00"
-_FORMAT = 2
-
-
-@dataclass
-class ForceElementState:
-    """Everything a step depends on: the shell state, the rim inputs, the last outputs."""
-    dynamic: DynamicState
-    rim: tuple                 # (t0, centre (3,), quaternion (4,), velocity (3,), omega (3,))
-    outputs: dict = field(default_factory=dict)
-    fingerprint: str = ""
-
 
 class TireForceElement:
     """A tire on a rim driven by its pose, pressed on a road.
@@ -345,9 +331,8 @@ class TireForceElement:
     # -- state ------------------------------------------------------------------------------
     def get_state(self):
         """A deep copy of the solver state."""
-        r = self.rim
-        return ForceElementState(self.state.copy(), (r.t0, r.c0.copy(), r.q0.copy(), r.v.copy(), r.omega.copy()),
-                                 _copy_outputs(self.outputs), self.fingerprint)
+        return ForceElementState(self.state.copy(), self.rim.get_state(), _copy_outputs(self.outputs),
+                                 self.fingerprint)
 
     def set_state(self, s):
         """Restore a state from :meth:`get_state` or :func:`state_from_bytes`."""
@@ -356,8 +341,7 @@ class TireForceElement:
         if s.fingerprint != self.fingerprint:
             raise ModelError(f"the state is of another model or set-up (fingerprint {s.fingerprint!r}, this one "
                              f"{self.fingerprint!r}): mesh, tire and parameters must be the same")
-        t0, c0, q0, v, w = s.rim
-        self.rim.set(t0, c0, q0, v, w)
+        self.rim.set_state(s.rim)
         self.state = s.dynamic.copy()
         self.outputs = _copy_outputs(s.outputs)
         self.integrator._lu = None
@@ -365,72 +349,3 @@ class TireForceElement:
 
 def _copy_outputs(o):
     return None if o is None else {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in o.items()}
-
-
-# -- serialization ---------------------------------------------------------------------------
-_ARRAYS = ("X", "D", "V", "W", "T", "H")
-
-
-def state_to_bytes(s):
-    """Serialize a :class:`ForceElementState`: magic, format, a JSON header, float64 data."""
-    d = s.dynamic
-    H = np.zeros((0, 3)) if d.H is None else d.H
-    arrays = [np.ascontiguousarray(H if k == "H" else getattr(d, k), "<f8") for k in _ARRAYS]
-    t0, c0, q0, v, w = s.rim
-    out = {k: (val.tolist() if isinstance(val, np.ndarray) else val) for k, val in (s.outputs or {}).items()}
-    header = {"format": _FORMAT, "fingerprint": s.fingerprint, "t": float(d.t),
-              "rim": [float(t0), list(map(float, c0)), list(map(float, q0)), list(map(float, v)), list(map(float, w))],
-              "outputs": out, "arrays": [[k, list(a.shape)] for k, a in zip(_ARRAYS, arrays)]}
-    hb = json.dumps(header).encode("utf-8")
-    return b"".join([_MAGIC, struct.pack("<I", len(hb)), hb] + [a.tobytes() for a in arrays])
-
-
-def state_from_bytes(blob, n_nodes=None):
-    """Parse :func:`state_to_bytes` output; ModelError says what is wrong with a blob."""
-    if not isinstance(blob, (bytes, bytearray, memoryview)):
-        raise ModelError(f"a serialized state must be bytes, not {type(blob).__name__}")
-    blob = bytes(blob)
-    if len(blob) < len(_MAGIC) + 4 or not blob.startswith(_MAGIC):
-        raise ModelError(f"not a ShellTire state: {len(blob)} bytes without the {_MAGIC[:-1].decode()} header")
-    (hl,) = struct.unpack_from("<I", blob, len(_MAGIC))
-    start = len(_MAGIC) + 4
-    if hl > len(blob) - start:
-        raise ModelError(f"truncated ShellTire state: header of {hl} bytes, {len(blob) - start} present")
-    try:
-        header = json.loads(blob[start:start + hl].decode("utf-8"))
-        if header["format"] != _FORMAT:
-            raise ModelError(f"ShellTire state format {header['format']!r}; this version reads {_FORMAT}")
-        shapes = header["arrays"]
-        t0, c0, q0, v, w = header["rim"]
-        fp, t, outputs = str(header["fingerprint"]), float(header["t"]), dict(header["outputs"])
-    except ModelError:
-        raise
-    except (ValueError, KeyError, TypeError) as exc:
-        raise ModelError(f"malformed ShellTire state header: {exc}") from None
-    pos = start + hl
-    arrays = {}
-    for entry in shapes:
-        if (not isinstance(entry, list) or len(entry) != 2 or entry[0] not in _ARRAYS
-                or not all(isinstance(n, int) and n >= 0 for n in entry[1])):
-            raise ModelError(f"malformed ShellTire state array entry {entry!r}")
-        name, shape = entry
-        nbytes = 8 * int(np.prod(shape))
-        if pos + nbytes > len(blob):
-            raise ModelError(f"truncated ShellTire state: array {name} needs {nbytes} bytes, "
-                             f"{len(blob) - pos} present")
-        arrays[name] = np.frombuffer(blob, "<f8", int(np.prod(shape)), pos).reshape(shape).astype(float)
-        pos += nbytes
-    if pos != len(blob) or set(arrays) != set(_ARRAYS):
-        raise ModelError(f"malformed ShellTire state: {len(blob) - pos} trailing bytes, arrays {sorted(arrays)}")
-    nn = arrays["X"].shape[0]
-    want = {"X": (nn, 3), "D": (nn, 3), "V": (nn, 3), "W": (nn, 3), "T": (nn, 3, 2), "H": (arrays["H"].shape[0], 3)}
-    if any(arrays[k].shape != want[k] for k in want) or (n_nodes is not None and nn != n_nodes):
-        raise ModelError(f"ShellTire state arrays of shapes {[arrays[k].shape for k in _ARRAYS]} do not fit a "
-                         f"model of {n_nodes if n_nodes is not None else nn} nodes")
-    for k in ("force", "moment", "contact_force"):
-        if k in outputs:
-            outputs[k] = np.asarray(outputs[k], float)
-    H = arrays["H"]
-    dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"], H if H.size else None)
-    rim = (float(t0), np.asarray(c0, float), np.asarray(q0, float), np.asarray(v, float), np.asarray(w, float))
-    return ForceElementState(dyn, rim, outputs, fp)

@@ -43,6 +43,20 @@ class RimMotion(Motion):
         self.omega = np.asarray(omega, float).copy()
         return self
 
+    #: length of :meth:`get_state`'s array
+    STATE_SIZE = 14
+
+    def get_state(self):
+        """The rim trajectory as one float64 array (t0, c0, q0, v, omega)."""
+        return np.concatenate([[self.t0], self.c0, self.q0, self.v, self.omega])
+
+    def set_state(self, a):
+        """Restore :meth:`get_state`'s array."""
+        a = np.asarray(a, float)
+        if a.shape != (self.STATE_SIZE,):
+            raise ModelError(f"a rim state has {self.STATE_SIZE} numbers, got shape {a.shape}")
+        return self.set(a[0], a[1:4], a[4:8], a[8:11], a[11:14])
+
     def centre(self, t):
         return self.c0 + self.v * (t - self.t0)
 
