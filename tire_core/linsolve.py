@@ -288,3 +288,61 @@ class LinearSolver:
 def factorize(K, backend=None):
     """One-off factors of K (see :class:`LinearSolver`); an object with ``solve(b)``."""
     return LinearSolver(backend).factorize(K)
+
+
+#: normwise backward error that :func:`solve_checked` accepts
+CHECK_RTOL = 1e-12
+
+
+def backward_error(K, x, b):
+    """Normwise backward error ``||K x - b|| / (||K|| ||x|| + ||b||)`` (infinity norms;
+    Rigal and Gaches 1967): the smallest relative change of K and b that makes x exact.
+    A backward stable solve gives a small multiple of the machine epsilon, however
+    ill-conditioned K is."""
+    r = float(np.abs(K @ x - b).max())
+    Kn = float(abs(K).sum(axis=1).max())
+    den = Kn * float(np.abs(x).max()) + float(np.abs(b).max())
+    return r / den if den > 0 else 0.0
+
+
+def solve_checked(K, b, backend=None, rtol=CHECK_RTOL, refinements=2):
+    """Solve ``K x = b`` and check the answer, for callers whose convergence rests on
+    an accurate solve (statics).
+
+    The normwise backward error (:func:`backward_error`) is measured after the solve.
+    Above ``rtol`` the solution is improved by up to ``refinements`` steps of iterative
+    refinement with the same factors; if that does not bring it below ``rtol``, the
+    system is solved again by SuperLU with partial pivoting (COLAMD), whatever the
+    backend.  PARDISO's pivot perturbation (1e-13) can leave a factorization that is a
+    little off on a nearly singular tangent; this makes the statics independent of
+    that, of the MKL version and of the CPU.
+
+    Returns
+    -------
+    x : ndarray
+    backward_error : float
+
+    Raises
+    ------
+    RuntimeError
+        If K is singular for both solvers, or the answer is still off by more than
+        ``rtol`` after the fallback (the message gives the backward error).
+    """
+    if not np.any(b):
+        return np.zeros_like(b), 0.0
+    f = factorize(K, backend)
+    x = f.solve(b)
+    err = backward_error(K, x, b)
+    for _ in range(refinements):
+        if err <= rtol or not np.isfinite(err):
+            break
+        x = x + f.solve(b - K @ x)
+        err = backward_error(K, x, b)
+    if err <= rtol:
+        return x, err
+    x2 = spla.splu(K.tocsc(), permc_spec="COLAMD").solve(b)
+    err2 = backward_error(K, x2, b)
+    if err2 <= rtol:
+        return x2, err2
+    raise RuntimeError(f"the tangent solve is inaccurate: backward error {min(err, err2):.1e} "
+                       f"(both {LinearSolver(backend).backend} and SuperLU with partial pivoting), {rtol:.0e} needed")

@@ -14,7 +14,8 @@ from .assembly import DofMap, internal, reduce_force
 from .constraints import Constraints
 from .director import update_directors
 from .errors import ConvergenceError, ModelError
-from .linsolve import factorize
+from .linsolve import solve_checked
+from .newton import at_round_off_floor, correction_size, floor_note
 
 
 @dataclass
@@ -43,6 +44,7 @@ class Step:
     reactions: np.ndarray          # (nn, 3) force of the supports on the shell at constrained translations [N]
     energy: float                  # strain energy [J]
     director_reactions: np.ndarray = None   # (nn, 3) force of the supports on clamped directors
+    stop: str = "converged"        # why Newton stopped: "converged", or at the round-off floor and where
 
 
 @dataclass
@@ -53,6 +55,11 @@ class StaticResult:
     message: str = ""
     state: State = None
     failures: list = field(default_factory=list)     # (load factor tried, reason)
+
+    @property
+    def at_floor(self):
+        """The increments whose Newton iteration stopped at the round-off floor."""
+        return [s for s in self.steps if s.stop != "converged"]
 
     @property
     def load_factors(self):
@@ -137,6 +144,7 @@ class NewtonSolver:
         """
         dofs = self.dofs
         res = []
+        last_du = np.inf
         for it in range(self.max_iter + 1):
             r5, r6, data, W, scale = self.residual(state, lam)
             rf = r5.ravel()[dofs.free_flat]
@@ -151,6 +159,11 @@ class NewtonSolver:
             tol = max(self.rtol * scale, 10.0 * self.noise, 1e-300)
             if gap_ok and (rn <= tol or dofs.n_free == 0):
                 return True, it, res, "converged", r6, W
+            # the last correction was round-off and did not lower the residual: no further
+            # iteration can (newton.at_round_off_floor); a load cut would not either
+            coords = max(float(np.abs(state.X).max()), self.size)
+            if gap_ok and at_round_off_floor(res, last_du, coords):
+                return True, it, res, floor_note(rn, scale, last_du), r6, W
             if it == self.max_iter:
                 break
             # identity rows for the prescribed translations: du_p = target - current
@@ -158,14 +171,15 @@ class NewtonSolver:
             data[self.pre_diag] = 1.0
             rf[self.pre_rows] = gap
             try:
-                du = factorize(dofs.matrix(data)).solve(-rf)
-            except RuntimeError as exc:     # singular factor
-                return False, it, res, f"tangent is singular at iteration {it} ({exc})", r6, W
+                du, _ = solve_checked(dofs.matrix(data), -rf)
+            except RuntimeError as exc:     # singular or inaccurate
+                return False, it, res, f"tangent solve failed at iteration {it} ({exc})", r6, W
             if not np.all(np.isfinite(du)):
                 return False, it, res, f"Newton correction is not finite at iteration {it}", r6, W
             full = np.zeros(self.model.n_nodes * 5)
             full[dofs.free_flat] = du
             full = full.reshape(-1, 5)
+            last_du = correction_size(full, self.size)
             state.X += full[:, :3]
             state.D, state.T = update_directors(state.D, state.T, full[:, 3:])
         return False, self.max_iter, res, (f"no convergence in {self.max_iter} iterations "
@@ -250,13 +264,18 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
             lam, st = trial_lam, trial
             reac = np.where(~solver.free[:, :3], r6[:, :3], 0.0)
             dreac = np.where(~solver.free[:, 3:4], r6[:, 3:], 0.0)
-            result.steps.append(Step(lam, st.X.copy(), st.D.copy(), its, res, reac, W, dreac))
+            result.steps.append(Step(lam, st.X.copy(), st.D.copy(), its, res, reac, W, dreac, reason))
             if progress is not None:
                 progress(lam)
             if its <= 4:
                 dlam *= grow
     result.converged = True
     result.message = f"converged to load factor {lam:.6g} in {len(result.steps)} increments"
+    floor = result.at_floor
+    if floor:
+        worst = max(floor, key=lambda s: s.residuals[-1])
+        result.message += (f"; {len(floor)} of them at the round-off floor (largest: {worst.stop[len('converged at the round-off floor: '):]}"
+                           f" at load factor {worst.load_factor:.6g})")
     result.state = st
     return result
 
