@@ -12,6 +12,7 @@ sprung and unsprung accelerations, tire deflection against time) and
 line: ``python -m cosim cleat`` (see ``python -m cosim --help``).
 """
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .master import Master
-from .roads import iso8608_profile, write_profile
+from .roads import ISO8608_GD, iso8608_profile, write_profile
 from .tires import DirectTire, FmuTire
 from .vehicle import QuarterCar
 
@@ -37,6 +38,29 @@ class ScenarioResult:
     record: object
     summary: dict
     files: list = field(default_factory=list)
+
+
+def check_number(name, value, lo=0.0, strict=True, unit=""):
+    """``value`` as a float if it is finite and above ``lo`` (or at least ``lo`` when not
+    ``strict``); else a ValueError naming the argument, the value and what is valid."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is not a number [{unit}]") from None
+    if not math.isfinite(v) or v < lo or (strict and v == lo):
+        raise ValueError(f"{name} = {value!r} must be finite and {'>' if strict else '>='} {lo:g} [{unit}]")
+    return v
+
+
+def _check_run(kw, t_end=None):
+    """The arguments that every scenario passes on to :func:`run`: the communication
+    step, the mesh and (if given) the simulated time against the step."""
+    step = check_number("step", kw.get("step", 1e-3), unit="s")
+    mesh = kw.get("mesh", DEFAULT_MESH)
+    if (len(mesh) != 2 or any(int(n) != n for n in mesh)) or mesh[0] < 8 or mesh[1] < 2:
+        raise ValueError(f"mesh = {mesh!r} must be two integers (around, across), at least (8, 2)")
+    if t_end is not None and t_end < step:
+        raise ValueError(f"the simulated time {t_end:.6g} s is shorter than one communication step ({step:g} s)")
 
 
 def _tire_parameters(mesh, road, extra):
@@ -159,7 +183,10 @@ def cleat(speed_kmh=20.0, height=0.010, width=0.020, approach=0.25, beyond=0.30,
     """Over a cleat ``height`` x ``width`` [m] at ``speed_kmh``: the cleat ``approach`` [m]
     ahead of the wheel centre at the start, the run ends when it is ``beyond`` [m]
     behind it."""
-    v = speed_kmh / 3.6
+    v = check_number("speed_kmh", speed_kmh, unit="km/h") / 3.6
+    for name, value in (("height", height), ("width", width), ("approach", approach), ("beyond", beyond)):
+        check_number(name, value, unit="m")
+    _check_run(kw, (approach + beyond) / v)
     road = {"road.type": "cleat", "road.height": height, "road.width": width, "road.x": approach}
     name = kw.pop("name", f"cleat_{speed_kmh:g}kmh")
     return run(name, road, (approach + beyond) / v, v, **kw)
@@ -167,6 +194,8 @@ def cleat(speed_kmh=20.0, height=0.010, width=0.020, approach=0.25, beyond=0.30,
 
 def drop(height=0.02, duration=0.6, vehicle=None, **kw):
     """The quarter vehicle at rest, tread ``height`` [m] above flat ground, released."""
+    check_number("height", height, strict=False, unit="m")       # 0: released with the tread touching
+    _check_run(kw, check_number("duration", duration, unit="s"))
     vehicle = vehicle or QuarterCar(speed=0.0)
     name = kw.pop("name", "drop")
     return run(name, {"road.type": "flat"}, duration, 0.0, drop_height=height, vehicle=vehicle, **kw)
@@ -174,7 +203,10 @@ def drop(height=0.02, duration=0.6, vehicle=None, **kw):
 
 def sine(amplitude=0.01, wavelength=1.0, speed_kmh=30.0, distance=2.0, **kw):
     """A sine road h = A sin(2 pi x / wavelength), starting at its zero crossing."""
-    v = speed_kmh / 3.6
+    v = check_number("speed_kmh", speed_kmh, unit="km/h") / 3.6
+    check_number("amplitude", amplitude, strict=False, unit="m")
+    check_number("wavelength", wavelength, unit="m")
+    _check_run(kw, check_number("distance", distance, unit="m") / v)
     road = {"road.type": "sine", "road.amplitude": amplitude, "road.wavelength": wavelength}
     name = kw.pop("name", f"sine_{speed_kmh:g}kmh")
     return run(name, road, distance / v, v, **kw)
@@ -183,7 +215,12 @@ def sine(amplitude=0.01, wavelength=1.0, speed_kmh=30.0, distance=2.0, **kw):
 def random_road(iso_class="C", speed_kmh=50.0, distance=3.0, seed=1, out=None, **kw):
     """An ISO 8608 random road of class ``iso_class``, drawn with ``seed``; its profile is
     written next to the results (``<name>_road.csv``) and read by the FMU."""
-    v = speed_kmh / 3.6
+    if str(iso_class).upper() not in ISO8608_GD:
+        raise ValueError(f"iso_class = {iso_class!r} is not an ISO 8608 road class, one of {sorted(ISO8608_GD)}")
+    if int(seed) != seed or seed < 0:
+        raise ValueError(f"seed = {seed!r} must be an integer >= 0")
+    v = check_number("speed_kmh", speed_kmh, unit="km/h") / 3.6
+    _check_run(kw, check_number("distance", distance, unit="m") / v)
     name = kw.pop("name", f"random_{iso_class}_{speed_kmh:g}kmh")
     folder = Path(out) if out is not None else Path(".")
     folder.mkdir(parents=True, exist_ok=True)
