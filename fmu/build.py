@@ -1,6 +1,7 @@
 """Build ``dist/ShellTire.fmu``: the pythonfmu slave, ``tire_core`` bundled into its
-resources, the ShellTire FMI layer for linux64 (fmu/native), and a validation of the
-model description with fmpy.
+resources, the ShellTire FMI layer for linux64 (fmu/native), a manifest of the bundled
+files (resources/build_manifest.json, so that a process refuses to mix two builds), and
+a validation of the model description with fmpy.
 
 Run: ``python -m fmu build [--out dist/ShellTire.fmu]``.
 """
@@ -38,6 +39,7 @@ def build(out=DEFAULT_OUT, native=True, validate=True, quiet=False):
     if native:
         from .native.build import install_into_fmu
         install_into_fmu(path)
+    _add_manifest(path)
     if validate:
         from fmpy.validation import validate_fmu
         problems = validate_fmu(str(path))
@@ -81,6 +83,25 @@ def _add_initial_unknowns(path):
     ET.indent(root)
     _rewrite_zip(path, {"modelDescription.xml": ET.tostring(root, encoding="UTF-8", xml_declaration=True),
                         "resources/guid.txt": root.get("guid").encode()})
+
+
+def build_manifest(resources_dir):
+    """sha256 of each bundled code and data file under an FMU's resources folder (see
+    :func:`fmu.shelltire_slave.build_manifest`, which the FMU itself uses)."""
+    from .shelltire_slave import build_manifest as manifest
+    return manifest(resources_dir)
+
+
+def _add_manifest(path):
+    """Write resources/build_manifest.json: the FMU compares it, file by file, with the
+    code a process has already imported, and refuses to run another build's code."""
+    import json
+    import zipfile
+    from .shelltire_slave import MANIFEST
+    with tempfile.TemporaryDirectory(prefix="shelltire_manifest_") as tmp, zipfile.ZipFile(path) as z:
+        z.extractall(tmp, [n for n in z.namelist() if n.startswith("resources/")])
+        manifest = build_manifest(Path(tmp) / "resources")
+    _rewrite_zip(path, {f"resources/{MANIFEST}": json.dumps(manifest, indent=1, sort_keys=True).encode()})
 
 
 def main(argv=None):

@@ -25,8 +25,11 @@ pythonfmu's own interface: ``__init__(**kwargs)`` taking ``instance_name``,
 ``set_real(vrs, values)`` and the Integer/Boolean/String variants; the state
 hooks ``_get_fmu_state() -> obj``, ``_set_fmu_state(obj)``,
 ``_fmu_state_to_bytes(obj) -> bytes`` and ``_fmu_state_from_bytes(bytes) -> obj``
-(static or ordinary methods); ``log_queue`` of pythonfmu ``LogMsg`` records
-(``.status``, ``.category``, ``.msg``).
+(static or ordinary methods), and optionally ``_fmu_state_time(obj) -> float``, the
+communication time a state was taken at (else fmi2LastSuccessfulTime stays as it was
+when a deserialized state is set); ``log_queue`` of pythonfmu ``LogMsg`` records
+(``.status``, ``.category``, ``.msg``).  fmi2Set* on an output, local or independent
+variable is refused here, naming it, before the slave is called.
 """
 from __future__ import annotations
 
@@ -42,6 +45,10 @@ OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 # An interpreter started by the C layer for a C host has no sys.argv; some packages read it.
 if not hasattr(sys, "argv"):
     sys.argv = [""]
+
+# causalities whose variables fmi2Set* must refuse, with how to name them
+_NOT_SETTABLE = {"output": "an output", "local": "a local variable", "independent": "the independent variable",
+                 "calculatedParameter": "a calculated parameter"}
 
 # fmi2StatusKind
 DO_STEP_STATUS, PENDING_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 1, 2, 3
@@ -325,10 +332,21 @@ class Adapter:
         # bytes, so the C layer can hand out pointers into them until its next call
         return self._get(self.slave.get_string, vrs, lambda s: str(s).encode("utf-8"))
 
+    def _check_settable(self, vrs):
+        """Refuse, before the slave sees any value, a variable that no fmi2Set* may set."""
+        known = getattr(self.slave, "vars", None) or {}
+        for vr in vrs:
+            var = known.get(vr)
+            causality = getattr(getattr(var, "causality", None), "name", None)
+            if causality in _NOT_SETTABLE:
+                raise ValueError(f"{var.name} (value reference {vr}) is {_NOT_SETTABLE[causality]} and cannot be "
+                                 f"set; only inputs and parameters can")
+
     def _set(self, fmi_name, method, vrs, values):
         self._require_no_error(fmi_name)
         vrs = self._vrs(vrs)
         self._check_vrs(vrs)
+        self._check_settable(vrs)
         method(vrs, list(values))
         return OK
 
@@ -379,7 +397,7 @@ class Adapter:
         if not isinstance(state, _State):
             raise TypeError(f"not an FMU state of this FMU: {type(state).__name__}")
         self.slave._set_fmu_state(state.slave_state)
-        if state.time is not None:  # unknown for a deserialized state: the bytes are the slave's alone
+        if state.time is not None:  # None: a deserialized state of a slave that does not store its time
             self._last_successful_time = state.time
         # restoring a consistent state is a way out of the error state, like fmi2Reset
         self._error_after = None
@@ -397,7 +415,14 @@ class Adapter:
 
     @_guarded("fmi2DeSerializeFMUstate")
     def deserialize_fmu_state(self, data):
-        return OK, _State(self.slave._fmu_state_from_bytes(bytes(data)), None)
+        slave_state = self.slave._fmu_state_from_bytes(bytes(data))
+        # the bytes are the slave's; a slave that stores the time says so through the
+        # optional hook _fmu_state_time(state)
+        hook = getattr(self.slave, "_fmu_state_time", None)
+        when = None if hook is None else hook(slave_state)
+        if when is not None and not math.isfinite(float(when)):
+            raise ValueError(f"the deserialized state's time {when!r} is not finite")
+        return OK, _State(slave_state, None if when is None else float(when))
 
     # -- status inquiry -------------------------------------------------------------
     @_guarded("fmi2GetStatus")

@@ -18,29 +18,121 @@ Failures
     raise, which the ShellTire FMI layer (fmu/native) returns as fmi2Error with the
     message naming the value.
 State
-    ``_get_fmu_state`` copies the whole solver state; the serialized form is the plain
-    binary format of :mod:`tire_core.force_element` (never pickle), checked against the
-    model's fingerprint when it is restored.
+    ``_get_fmu_state`` copies the whole solver state with the inputs, the parameters
+    and the time.  The serialized form is :mod:`tire_core.state_io`'s (one framing: a
+    JSON header, raw float64 arrays and a sha256; never pickle).  Restoring checks the
+    checksum, the finiteness of every array and stored input, the shapes and the unit
+    length of directors and quaternions, and, for a state of another set-up, says which
+    parameters differ.
+Several FMUs in one process
+    Python imports a module once per process, so every instance runs the code of the
+    first ShellTire imported, even after the folder it came from is gone (fmpy deletes
+    its extraction after each ``simulate_fmu``).  So each instance reads its data from
+    its own ``resources`` folder, and an FMU whose bundled code differs from the code
+    already imported (another build) is refused at instantiation, naming the files.
 """
+import copy
+import hashlib
+import importlib.util
 import json
 import math
-import struct
+import sys
 import time
+from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 _IN, _OUT, _PAR = Fmi2Causality.input, Fmi2Causality.output, Fmi2Causality.parameter
-_STATE_MAGIC = b"SHELLTIRE-FMU\x00\x01\x00"
+#: the name of the build manifest in an FMU's resources: sha256 of every bundled code
+#: and data file (:func:`build_manifest`)
+MANIFEST = "build_manifest.json"
+_CACHE_FILES = (".pyc", ".nbi", ".nbc")
+
+
+def build_manifest(resources_dir):
+    """sha256 of the files whose content makes a ShellTire build, by path under
+    ``resources_dir``: the slave module, the FMI adapter and ``tire_core``.
+
+    Parameters
+    ----------
+    resources_dir : path-like
+        An FMU's resources folder (or any folder laid out like one).
+
+    Returns
+    -------
+    dict
+        ``{relative path: sha256 hex}``; files that are missing are left out.
+    """
+    root = Path(resources_dir)
+    files = [root / "shelltire_slave.py", root / "fmi2_capi.py"]
+    files += sorted((root / "tire_core").rglob("*"))
+    return {f.relative_to(root).as_posix(): hashlib.sha256(f.read_bytes()).hexdigest() for f in files
+            if f.is_file() and "__pycache__" not in f.parts and f.suffix not in _CACHE_FILES}
+
+
+def _loaded_manifest():
+    """:func:`build_manifest` of the code this process runs, and the tire_core folder it
+    came from: this module, the FMI adapter and tire_core as imported (or as they will
+    be).  Taken when this module is first imported, while the folder it came from
+    still exists; (None, None) if tire_core cannot be found."""
+    spec = importlib.util.find_spec("tire_core")
+    if spec is None or not spec.submodule_search_locations:
+        return None, None
+    found = {}
+    capi = sys.modules.get("fmi2_capi")
+    for rel, path in (("shelltire_slave.py", Path(__file__)),
+                      ("fmi2_capi.py", Path(capi.__file__) if getattr(capi, "__file__", None) else None)):
+        if path is not None and path.is_file():
+            found[rel] = hashlib.sha256(path.read_bytes()).hexdigest()
+    pkg = Path(list(spec.submodule_search_locations)[0])
+    found.update({k: v for k, v in build_manifest(pkg.parent).items() if k.startswith("tire_core/")})
+    return found, pkg
+
+
+_LOADED, _LOADED_FROM = _loaded_manifest()
+
+
+def _check_same_build(resources):
+    """Refuse an FMU whose bundled code is not the code this process has imported.
+
+    Also points the imported tire_core at this FMU's copy when the folder it was
+    imported from is gone, so that a module not imported yet is found there (the two
+    copies are the same, file for file).
+    """
+    manifest_file = Path(resources) / MANIFEST
+    if _LOADED is None or not manifest_file.is_file():
+        return                      # not an FMU with a manifest (pythonfmu's builder runs the class too)
+    try:
+        theirs = json.loads(manifest_file.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise RuntimeError(f"cannot read {manifest_file}: {exc}") from None
+    # the adapter is compared only if it was imported from a file (not under pythonfmu's own library)
+    differ = sorted(k for k in set(theirs) | set(_LOADED)
+                    if theirs.get(k) != _LOADED.get(k) and (k in _LOADED or k != "fmi2_capi.py"))
+    if differ:
+        shown = ", ".join(differ[:6]) + (f" and {len(differ) - 6} more" if len(differ) > 6 else "")
+        raise RuntimeError(f"another build of ShellTire is already imported in this process (tire_core from "
+                           f"{_LOADED_FROM}); this FMU's resources {resources} differ in {shown}. Python imports "
+                           f"a module once per process, so this FMU would run the other build's code: run it in "
+                           f"a process of its own, or use FMUs built from the same sources")
+    import tire_core
+    own = Path(resources) / "tire_core"
+    for pkg, folder in ((tire_core, own), (sys.modules.get("tire_core.data"), own / "data")):
+        if pkg is not None and not any(Path(p).is_dir() for p in pkg.__path__):
+            pkg.__path__[:] = [str(folder)]
 
 
 class SlaveState:
-    """FMU state: the solver state and the inputs and parameters at the time it was taken."""
+    """FMU state: the solver state, the inputs, parameters and settings, and the time [s]."""
 
-    def __init__(self, element_state, inputs, initialized):
+    def __init__(self, element_state, inputs, initialized, parameters, settings=None, time=0.0):
         self.element_state = element_state
         self.inputs = dict(inputs)
         self.initialized = bool(initialized)
+        self.parameters = dict(parameters)
+        self.settings = dict(settings or {})
+        self.time = float(time)
 
 
 class ShellTire(Fmi2Slave):
@@ -53,6 +145,10 @@ class ShellTire(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        if self.resources:
+            _check_same_build(self.resources)
+        self._stores = {}       # variable name -> the dict that holds it (inputs, parameters)
+        self._start_time = 0.0
         # -- inputs: the rim pose and velocities (global frame) --
         self.inp = {"rim.pos.x": 0.0, "rim.pos.y": 0.0, "rim.pos.z": 0.30,
                     "rim.rot.e0": 1.0, "rim.rot.e1": 0.0, "rim.rot.e2": 0.0, "rim.rot.e3": 0.0,
@@ -147,6 +243,7 @@ class ShellTire(Fmi2Slave):
     def _reg(self, kind, name, causality, description, store, **kw):
         def setter(v, name=name):
             self._set(store, name, v)
+        self._stores[name] = store
         self.register_variable(kind(name, causality=causality, description=description,
                                     getter=lambda name=name: store[name], setter=setter, **kw), nested=False)
 
@@ -158,7 +255,10 @@ class ShellTire(Fmi2Slave):
         self.register_variable(kind(name, causality=_OUT, description=description, variability=var,
                                     getter=lambda name=name: self.out[name]), nested=False)
 
-    def _set(self, store, name, v):
+    def _checked(self, store, name, v):
+        """The value ``v`` for variable ``name`` as it would be stored; raises if refused."""
+        if store is None:
+            raise ValueError(f"{name} is an output of ShellTire and cannot be set; only inputs and parameters can")
         if store is self.par and self.initialized:
             raise ValueError(f"parameter {name} cannot change after initialization (tried {v!r})")
         if isinstance(v, float) and not math.isfinite(v):
@@ -166,7 +266,32 @@ class ShellTire(Fmi2Slave):
         old = store[name]
         if isinstance(old, int) and not isinstance(old, bool):
             v = int(v)
-        store[name] = v
+        return v
+
+    def _set(self, store, name, v):
+        store[name] = self._checked(store, name, v)
+
+    def _set_all(self, kind, vrs, values):
+        """fmi2Set*: every value is checked before any is applied, so that a refused
+        call changes nothing."""
+        staged = []
+        for vr, v in zip(vrs, values):
+            var = self.vars[vr]
+            if not isinstance(var, kind):
+                raise TypeError(f"{var.name} (value reference {vr}) is a {type(var).__name__}, not a {kind.__name__}")
+            store = self._stores.get(var.name)
+            staged.append((store, var.name, self._checked(store, var.name, v)))
+        for store, name, v in staged:
+            store[name] = v
+
+    def set_real(self, vrs, values):
+        self._set_all(Real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set_all(Integer, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set_all(String, vrs, values)
 
     # -- life cycle ----------------------------------------------------------------------------
     def _road(self):
@@ -193,9 +318,10 @@ class ShellTire(Fmi2Slave):
         from tire_core.force_element import TireForceElement
         from tire_core.tire import build_tire
         p = self.par
-        tire = build_tire(p["tire.definition"] or None, size=p["tire.size"] or None,
+        road = self._road()             # first: a bad road file fails before the mesh is built
+        tire = build_tire(p["tire.definition"] or self._bundled_definition(), size=p["tire.size"] or None,
                           n_around=p["mesh.n_around"], n_across=p["mesh.n_across"])
-        self.element = TireForceElement(tire, p["inflation_pressure"], road=self._road(), friction=p["friction"],
+        self.element = TireForceElement(tire, p["inflation_pressure"], road=road, friction=p["friction"],
                                         tread_stiffness=p["contact.tread_stiffness"],
                                         friction_model=p["contact.friction_model"],
                                         damping=p["damping"], penalty=p["contact.penalty"],
@@ -203,7 +329,7 @@ class ShellTire(Fmi2Slave):
                                         gravity=p["gravity"], rtol=p["solver.rtol"],
                                         max_iter=p["solver.max_iterations"], max_halvings=p["solver.max_halvings"])
         load = p["init.vertical_load"]
-        self.element.initialize(*self._rim_inputs(), t=getattr(self, "_start_time", 0.0),
+        self.element.initialize(*self._rim_inputs(), t=self._start_time,
                                 vertical_load=load if load > 0 else None)
         self.out["init.rim_height"] = float(self.element.initial_position[2])
         self.inp["rim.pos.z"] = self.out["init.rim_height"]
@@ -214,6 +340,17 @@ class ShellTire(Fmi2Slave):
         self.log(f"ShellTire initialized in {self.out['solver.init_time']:.1f} s: {tire.model.n_elements} elements, "
                  f"{tire.model.n_dof} unknowns, static rim force z {self.out['rim.force.z']:.1f} N",
                  Fmi2Status.ok, "logAll")
+
+    def _bundled_definition(self):
+        """The bundled tire definition in this instance's own resources folder.
+
+        Not the imported tire_core's copy: that may be in the extraction folder of an
+        FMU that the host loaded and deleted before (fmpy's simulate_fmu in a loop),
+        while this instance's folder lives as long as the instance.  None (the imported
+        package's copy) outside an FMU."""
+        from tire_core.tire import DEFAULT_TIRE
+        path = Path(self.resources or "") / "tire_core" / "data" / DEFAULT_TIRE
+        return str(path) if self.resources and path.is_file() else None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
@@ -257,67 +394,138 @@ class ShellTire(Fmi2Slave):
 
     # -- FMU state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
-        es = self.element.get_state() if self.initialized else None
-        return SlaveState(es, self.inp, self.initialized)
+        if not self.initialized:
+            return SlaveState(None, self.inp, False, self.par, time=self._start_time)
+        return SlaveState(self.element.get_state(), self.inp, True, self.par, self.element.settings,
+                          self.element.state.t)
+
+    @staticmethod
+    def _fmu_state_time(state):
+        """The communication time at which ``state`` was taken [s] (for the FMI layer's
+        fmi2LastSuccessfulTime after a deserialized state is set)."""
+        return state.time
 
     def _set_fmu_state(self, state):
+        """Restore ``state``; everything is checked before anything changes."""
         if not isinstance(state, SlaveState):
             raise TypeError(f"not a ShellTire FMU state: {type(state).__name__}")
         if state.initialized != self.initialized:
             raise ValueError("the FMU state was taken " + ("after" if state.initialized else "before") +
                              " initialization and this instance is " + ("" if self.initialized else "not ") +
                              "initialized")
+        inputs = {k: self._checked(self.inp, k, v) for k, v in self._known(state.inputs, self.inp, "input").items()}
         if state.initialized:
+            self._check_fits(state)
             self.element.set_state(state.element_state)
             self._publish(self.element.outputs)
-        self.inp.update(state.inputs)
+        else:
+            params = self._known(state.parameters, self.par, "parameter")
+            self.par.update({k: self._checked(self.par, k, v) for k, v in params.items()})
+            self._start_time = state.time
+        self.inp.update(inputs)
 
     @staticmethod
-    def _fmu_state_to_bytes(state):
-        from tire_core.force_element import state_to_bytes
-        head = json.dumps({"inputs": state.inputs, "initialized": state.initialized}).encode("utf-8")
-        body = state_to_bytes(state.element_state) if state.initialized else b""
-        return _STATE_MAGIC + struct.pack("<I", len(head)) + head + body
+    def _known(values, reference, what):
+        if set(values) != set(reference):
+            extra, missing = sorted(set(values) - set(reference)), sorted(set(reference) - set(values))
+            raise ValueError(f"the FMU state's {what}s do not match ShellTire's: unknown {extra}, missing {missing}")
+        return values
 
-    @staticmethod
-    def _fmu_state_from_bytes(blob):
-        from tire_core.force_element import state_from_bytes
-        blob = bytes(blob)
-        n = len(_STATE_MAGIC)
-        if not blob.startswith(_STATE_MAGIC) or len(blob) < n + 4:
-            raise ValueError(f"not a serialized ShellTire FMU state ({len(blob)} bytes, header "
-                             f"{blob[:n]!r}, expected {_STATE_MAGIC!r})")
-        (hl,) = struct.unpack_from("<I", blob, n)
-        if hl > len(blob) - n - 4:
-            raise ValueError(f"truncated ShellTire FMU state: header of {hl} bytes, {len(blob) - n - 4} present")
+    def _check_fits(self, state):
+        """Refuse a solver state that does not fit this instance's model, saying why."""
+        es, el = state.element_state, self.element
+        if es.fingerprint != el.fingerprint:
+            differ = _differences(state.parameters, self.par) or _differences(state.settings, el.settings)
+            why = "; ".join(differ) if differ else ("the parameters are the same, so the tire geometry differs "
+                                                    "(the tire definition file's content, or another tire_core)")
+            raise ValueError(f"the FMU state is of another model or set-up: {why}")
+        n = el.model.n_nodes
+        if es.dynamic.X.shape[0] != n:
+            raise ValueError(f"the FMU state has {es.dynamic.X.shape[0]} nodes, this model {n}")
+        rows = 0 if es.dynamic.H is None else es.dynamic.H.shape[0]
+        if rows not in (0, el.integrator.n_history):
+            raise ValueError(f"the FMU state has {rows} rows of load history (tread deflections H), this model "
+                             f"{el.integrator.n_history}")
         try:
-            head = json.loads(blob[n + 4:n + 4 + hl].decode("utf-8"))
-            inputs = {str(k): float(v) for k, v in head["inputs"].items()}
-            initialized = bool(head["initialized"])
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(f"malformed ShellTire FMU state header: {exc}") from None
-        expected = {"rim.pos.x", "rim.pos.y", "rim.pos.z", "rim.rot.e0", "rim.rot.e1", "rim.rot.e2", "rim.rot.e3",
-                    "rim.lin_vel.x", "rim.lin_vel.y", "rim.lin_vel.z", "rim.ang_vel.x", "rim.ang_vel.y",
-                    "rim.ang_vel.z"}
-        if set(inputs) != expected:
-            raise ValueError(f"ShellTire FMU state has inputs {sorted(inputs)}, expected {sorted(expected)}")
-        body = blob[n + 4 + hl:]
-        es = state_from_bytes(body) if initialized else None
-        return SlaveState(es, inputs, initialized)
+            copy.copy(el.rim).set_state(es.rim)      # the rim's own checks, unit quaternions included
+        except ValueError as exc:
+            raise ValueError(f"the FMU state's rim trajectory (array R) is refused: {exc}") from None
+
+    def _fmu_state_to_bytes(self, state):
+        from tire_core.state_io import encode
+        return encode(state.element_state if state.initialized else None,
+                      {"initialized": state.initialized, "time": state.time, "inputs": state.inputs,
+                       "parameters": state.parameters, "settings": state.settings})
+
+    def _fmu_state_from_bytes(self, blob):
+        """Parse a serialized state and check it on its own (checksum, finiteness,
+        shapes, inputs and parameters); whether it fits this model is checked when it
+        is set."""
+        from tire_core.state_io import decode
+        es, head = decode(blob)
+        try:
+            initialized, t = head["initialized"], float(head["time"])
+            inputs, params, settings = dict(head["inputs"]), dict(head["parameters"]), dict(head["settings"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"malformed ShellTire FMU state header: {exc!r}") from None
+        if not isinstance(initialized, bool) or initialized != (es is not None):
+            raise ValueError(f"malformed ShellTire FMU state header: initialized = {initialized!r} with "
+                             f"{'a' if es is not None else 'no'} solver state")
+        if not math.isfinite(t) or (es is not None and t != es.dynamic.t):
+            raise ValueError(f"ShellTire FMU state time {t!r} is not finite or not the solver state's")
+        # the checks of fmi2SetReal & co., so a stored value cannot bypass them
+        inputs = {k: self._checked(self.inp, k, float(v) if isinstance(v, (int, float)) else v)
+                  for k, v in self._known(inputs, self.inp, "input").items()}
+        for k, v in self._known(params, self.par, "parameter").items():
+            if type(v) is not type(self.par[k]) and not (isinstance(v, int) and isinstance(self.par[k], float)):
+                raise ValueError(f"ShellTire FMU state parameter {k} = {v!r} is not a {type(self.par[k]).__name__}")
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ValueError(f"ShellTire FMU state parameter {k} = {v!r} is not finite")
+        return SlaveState(es, inputs, initialized, params, settings, t)
+
+
+def _differences(stored, here):
+    """'name A in the state, B here' for each entry that differs."""
+    def show(v):
+        return f"{v:.10g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
+    return [f"{k} {show(stored.get(k))} in the state, {show(here.get(k))} here"
+            for k in sorted(set(stored) | set(here)) if stored.get(k) != here.get(k)]
 
 
 def _profile_road(path, z0):
-    """A longitudinal road profile from a CSV file of x [m], h [m] at uniform spacing."""
+    """A longitudinal road profile from a CSV file of x [m], h [m] at uniform spacing.
+
+    Read line by line, so that a bad entry is named by its data row and file line."""
     import numpy as np
     from tire_core.road import Grid
     if not path:
         raise ValueError("road.type = 'profile' needs road.file, a CSV file with columns x [m], h [m]")
     try:
-        data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"road.file = {path!r} could not be read as CSV x,h: {exc}") from None
-    if data.shape[1] < 2 or data.shape[0] < 4:
-        raise ValueError(f"road.file = {path!r}: need at least 4 rows of x, h; got shape {data.shape}")
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.readlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"road.file = {path!r} could not be read: {exc}") from None
+    rows = []
+    for line_no, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        cells = [c.strip() for c in text.split(",")]
+        where = f"road.file = {path!r}, row {len(rows) + 1} (line {line_no})"
+        if len(cells) < 2:
+            raise ValueError(f"{where}: {text!r} has {len(cells)} column(s); need x [m], h [m]")
+        try:
+            values = [float(c) for c in cells[:2]]
+        except ValueError:
+            raise ValueError(f"{where}: {text!r} is not two numbers x [m], h [m]") from None
+        for col, (label, v) in enumerate(zip(("x", "h"), values), 1):
+            if not math.isfinite(v):
+                raise ValueError(f"{where}, column {col} ({label}): {label} = {v!r}; every x and h must be a "
+                                 f"finite number")
+        rows.append(values)
+    data = np.array(rows, float).reshape(-1, 2)
+    if data.shape[0] < 4:
+        raise ValueError(f"road.file = {path!r}: need at least 4 rows of x, h; got {data.shape[0]}")
     x, h = data[:, 0], data[:, 1]
     dx = np.diff(x)
     if np.any(dx <= 0) or np.ptp(dx) > 1e-6 * dx.mean():

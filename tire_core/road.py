@@ -136,8 +136,14 @@ class Grid(Road):
         H = np.asarray(heights, float)
         if H.ndim == 1:
             H = np.repeat(H[:, None], 4, axis=1)
-        if H.ndim != 2 or min(H.shape) < 2 or not np.all(np.isfinite(H)):
-            raise ModelError(f"grid heights must be a finite 2-D array with at least 2 x 2 samples, got shape {H.shape}")
+        if H.ndim != 2 or min(H.shape) < 2:
+            raise ModelError(f"grid heights must be a 2-D array with at least 2 x 2 samples, got shape {H.shape}")
+        bad = ~np.isfinite(H)
+        if bad.any():
+            i, j = (int(k) for k in np.argwhere(bad)[0])
+            raise ModelError(f"grid heights[{i}, {j}] = {float(H[i, j])!r} (row {i}, column {j} of the "
+                             f"{H.shape[0]} x {H.shape[1]} grid; {int(bad.sum())} not finite): every height must "
+                             f"be a finite number [m]")
         self.kind = GRID
         self.params = np.array([_check("x0", x0), _check("y0", y0), _check("dx", dx, True), _check("dy", dy, True)])
         # pad with the edge values so that the spline is defined two cells beyond the data
