@@ -12,9 +12,9 @@ time; the tire extrapolates the rim pose over the step from the inputs it is giv
     the tire with the rim pose and velocities at ``t_k``.
 ``"gauss-seidel"``
     the vehicle first, with the tire force extrapolated linearly from the last two
-    communication points; then the tire, with the rim pose at ``t_k`` and the mean
-    velocities of the vehicle's step, so that its extrapolated rim ends exactly where the
-    vehicle's rim ends.
+    communication points; then the tire, with the vehicle's rim state at ``t_{k+1}``
+    and the FMU's ``rim.extrapolation = "end"``, so that its rim ends exactly where the
+    vehicle's rim ends (iterated steps likewise).
 ``iterate=True``
     after either, the step is repeated from ``t_k`` (the tire rolled back with
     get/set FMU state) with the vehicle driven by the tire force interpolated linearly
@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .vehicle import OM, VX, X, ZS, ZU, rim_pose, mean_rim_velocity
+from .vehicle import OM, VX, X, ZS, ZU, rim_pose, mean_rim_velocity  # noqa: F401 (re-exported)
 
 COUPLINGS = ("jacobi", "gauss-seidel")
 
@@ -98,6 +98,13 @@ class Master:
             raise ValueError(f"coupling tolerance {tol!r} must be finite and > 0")
         self.vehicle, self.tire = vehicle, tire
         self.H, self.coupling, self.iterate = float(step), coupling, bool(iterate)
+        # Gauss-Seidel and iterated steps know the vehicle's rim at the end of the step
+        # before the tire steps: the tire is then given that state, with the FMU's
+        # rim.extrapolation = "end", and its rim ends exactly where the vehicle's does
+        params = getattr(tire, "parameters", None)
+        if params is not None and (coupling == "gauss-seidel" or iterate):
+            params.setdefault("rim.extrapolation", "end")
+        self.end_inputs = params is not None and params.get("rim.extrapolation") == "end"
         self.tol, self.max_iterations, self.max_halvings = float(tol), int(max_iterations), int(max_halvings)
         self.record = Record()
         self.discards = 0
@@ -168,11 +175,8 @@ class Master:
             its = 0
             while True:
                 its += 1
-                y1, (vm, wm) = veh.advance(t, y0, h, self._load(t, h, F0, M0, F1, M1))
-                pos, quat, vel, om = rim_pose(y0)
-                if self.coupling == "gauss-seidel" or its > 1:
-                    vel, om = vm, wm
-                tire.set_inputs(pos, quat, vel, om)
+                y1, _ = veh.advance(t, y0, h, self._load(t, h, F0, M0, F1, M1))
+                tire.set_inputs(*rim_pose(y1 if self.end_inputs else y0))
                 if not tire.step(t, h):
                     return False
                 out = tire.outputs()

@@ -9,9 +9,12 @@ Life cycle
     ``__init__`` only registers variables (the builder runs it).  Leaving initialization
     mode builds the mesh, compiles the kernels (numba, cached on disk), inflates the
     tire, and presses it statically onto the road at the initial rim pose.  ``do_step``
-    integrates in equal substeps no longer than ``solver.dt`` with the rim pose
-    extrapolated from the inputs at the start of the step; any communication step size
-    is accepted.
+    integrates in equal substeps no longer than ``solver.dt``; the inputs are the rim's
+    state at the communication point, and the rim moves on a C1 blend from where the
+    last step left it to where they extrapolate it (second order, the acceleration from
+    the last two velocity inputs; :class:`tire_core.rim.RimMotion`).  Any communication
+    step size is accepted; inputs that jump beyond ``solver.max_rim_acceleration`` are
+    refused.
 Failures
     A step that does not converge returns False (fmi2Discard) with the state left as it
     was at the start of the step and the reason logged.  Invalid inputs and parameters
@@ -170,7 +173,9 @@ class ShellTire(Fmi2Slave):
                     "friction": None, "contact.friction_model": "brush", "contact.tread_stiffness": None, "damping": None, "contact.penalty": None,
                     "contact.points_per_edge": None,
                     "solver.dt": None, "solver.rtol": None, "solver.max_iterations": 20,
-                    "solver.max_halvings": 4, "gravity": None, "init.vertical_load": 0.0}
+                    "solver.max_halvings": 4, "solver.max_rim_acceleration": None,
+                    "solver.max_rim_angular_acceleration": None, "rim.extrapolation": "second", "gravity": None,
+                    "init.vertical_load": 0.0}
         from tire_core import force_element as fe
         from tire_core.experiments import DEFAULT_PENALTY
         from tire_core.rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, DEFAULT_RTOL
@@ -178,7 +183,9 @@ class ShellTire(Fmi2Slave):
         self.par.update({"friction": DEFAULT_FRICTION, "contact.tread_stiffness": DEFAULT_TREAD_STIFFNESS,
                          "damping": DEFAULT_DAMPING, "contact.penalty": DEFAULT_PENALTY,
                          "contact.points_per_edge": fe.DEFAULT_DYNAMIC_CONTACT_POINTS, "solver.dt": fe.DEFAULT_STEP,
-                         "solver.rtol": DEFAULT_RTOL, "gravity": fe.STANDARD_GRAVITY})
+                         "solver.rtol": DEFAULT_RTOL, "gravity": fe.STANDARD_GRAVITY,
+                         "solver.max_rim_acceleration": fe.MAX_RIM_ACCELERATION,
+                         "solver.max_rim_angular_acceleration": fe.MAX_RIM_ANGULAR_ACCELERATION})
         P = self._param
         P(Real, "inflation_pressure", "inflation pressure, gauge [Pa]")
         P(String, "tire.definition", "tire definition TOML file; empty = the bundled 225/45 R17 [-]")
@@ -208,6 +215,14 @@ class ShellTire(Fmi2Slave):
         P(Real, "solver.rtol", "Newton tolerance relative to the force scale [-]")
         P(Integer, "solver.max_iterations", "Newton iterations allowed per internal step [-]")
         P(Integer, "solver.max_halvings", "halvings of a failing internal step before the step is discarded [-]")
+        P(Real, "solver.max_rim_acceleration", "largest rim acceleration with which a step absorbs a mismatch of "
+                                               "the inputs with the last step's extrapolation; a larger jump "
+                                               "of the rim inputs is refused (fmi2Error) [m/s2]")
+        P(Real, "solver.max_rim_angular_acceleration", "the same for the rim's rotation [rad/s2]")
+        P(String, "rim.extrapolation", "what the rim inputs of a step are: second = the rim's state at the "
+                                       "communication point, extrapolated to second order with the acceleration "
+                                       "from the last two velocity inputs; end = the rim's state at the end of "
+                                       "the step (a Gauss-Seidel master that has advanced the rim already) [-]")
         P(Real, "init.vertical_load", "static vertical rim force to start from: the rim height is found at "
                                       "initialization (output init.rim_height); 0 = start at the input rim.pos.z [N]")
         P(Real, "gravity", "gravity on the tire's own mass along -Z [m/s2]")
@@ -327,7 +342,10 @@ class ShellTire(Fmi2Slave):
                                         damping=p["damping"], penalty=p["contact.penalty"],
                                         contact_points=p["contact.points_per_edge"], dt=p["solver.dt"],
                                         gravity=p["gravity"], rtol=p["solver.rtol"],
-                                        max_iter=p["solver.max_iterations"], max_halvings=p["solver.max_halvings"])
+                                        max_iter=p["solver.max_iterations"], max_halvings=p["solver.max_halvings"],
+                                        max_rim_acceleration=p["solver.max_rim_acceleration"],
+                                        max_rim_angular_acceleration=p["solver.max_rim_angular_acceleration"],
+                                        rim_extrapolation=p["rim.extrapolation"])
         load = p["init.vertical_load"]
         self.element.initialize(*self._rim_inputs(), t=self._start_time,
                                 vertical_load=load if load > 0 else None)

@@ -227,15 +227,15 @@ def test_a_state_from_another_model_is_refused(md, unzipdir, vr, first_contact):
 
 
 def test_a_step_that_does_not_converge_is_discarded_and_rolled_back(md, unzipdir, vr, first_contact):
-    """One Newton iteration and no halving cannot follow a rim moving 2 m/s into the
-    road to a tolerance of 1e-8: fmi2Discard, the reason logged, and the outputs those of
-    the start of the step; the master may then retry (here with the rim at rest), which
-    succeeds."""
+    """One Newton iteration and no halving cannot follow a rim starting to move into the
+    road at 0.5 m/s (a plausible 500 m/s^2 over the 1 ms step) to a tolerance of 1e-8:
+    fmi2Discard, the reason logged, and the outputs those of the start of the step; the
+    master may then retry (here with the rim at rest), which succeeds."""
     z = first_contact - 0.01
     t = Tire(md, unzipdir, vr, **{"solver.max_iterations": 1, "solver.max_halvings": 0,
                                   "solver.rtol": 1e-8}).init(rim__pos__z=z)
     before = t.get("rim.force.z", "energy.total")
-    t.set(rim__lin_vel__z=-2.0)
+    t.set(rim__lin_vel__z=-0.5)
     LOG.clear()
     with pytest.raises(FMICallException) as e:
         t.step(1e-3)

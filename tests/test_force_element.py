@@ -60,23 +60,29 @@ def test_a_rim_above_the_road_starts_in_the_air_and_falls(tire, first_contact):
     assert -1.5 * weight < out["force"][2] < 0.0
 
 
+def rolling_at(R0, z, t, v=2.0):
+    """The inputs of :func:`rolling` at time t: the rim moved on by v t, turned by omega t."""
+    c, q, vel, w = rolling(R0, z, v)
+    return [v * t, 0.0, z], quat_from_rotvec(np.array(w) * t), vel, w
+
+
 def test_state_round_trip_gives_identical_outputs(tire, first_contact):
     fe = TireForceElement(tire)
-    inputs = rolling(first_contact, first_contact - DEFLECTION)
-    fe.initialize(*inputs)
-    fe.advance(1e-3, *inputs)
+    z = first_contact - DEFLECTION
+    fe.initialize(*rolling(first_contact, z))
+    fe.advance(1e-3, *rolling_at(first_contact, z, 0.0))
     saved = fe.get_state()
     # the state carries the brush friction's tread deflections, and they travel with it
     assert np.abs(saved.dynamic.H).max() > 1e-6
     blob = state_to_bytes(saved)
     assert np.array_equal(state_from_bytes(blob, tire.model.n_nodes).dynamic.H, saved.dynamic.H)
-    a = [fe.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
+    a = [fe.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (1, 2)]
     fe.set_state(saved)
-    b = [fe.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
+    b = [fe.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (1, 2)]
     fe2 = TireForceElement(tire)
-    fe2.initialize(*inputs)
+    fe2.initialize(*rolling(first_contact, z))
     fe2.set_state(state_from_bytes(blob, tire.model.n_nodes))
-    c = [fe2.advance(1e-3, *inputs)["force"].copy() for _ in range(2)]
+    c = [fe2.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (1, 2)]
     assert np.array_equal(np.array(a), np.array(b))
     assert np.array_equal(np.array(a), np.array(c))
     assert abs(a[-1][2]) > 1e3
@@ -112,7 +118,7 @@ def test_bad_inputs_are_refused_with_the_value_named(tire, first_contact):
     with pytest.raises(ModelError, match="communication step"):
         fe.advance(-1e-3, [0.0, 0.0, z], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
     # a quaternion within the tolerance is normalised and accepted
-    q = np.array(quat_from_rotvec([0.0, 0.3, 0.0])) * (1 + 1e-8)
+    q = np.array([1.0, 0.0, 0.0, 0.0]) * (1 + 1e-8)
     fe.advance(1e-4, [0.0, 0.0, z], q, [0, 0, 0], [0, 0, 0])
 
 
@@ -120,7 +126,8 @@ def test_a_failed_step_leaves_the_state_as_it_was(tire, first_contact):
     """Newton limited to one iteration and no halving cannot follow a rim that moves
     2 m/s down into the road to a tolerance of 1e-8 (one iteration reaches the default
     1e-4): the step is refused, says where, and nothing changed."""
-    fe = TireForceElement(tire, max_iter=1, max_halvings=0, rtol=1e-8).initialize([0.0, 0.0, first_contact - 0.01])
+    fe = TireForceElement(tire, max_iter=1, max_halvings=0, rtol=1e-8).initialize([0.0, 0.0, first_contact - 0.01],
+                                                                                  velocity=[0.0, 0.0, -2.0])
     before = fe.get_state()
     with pytest.raises(ConvergenceError, match=r"substep 1 of 10"):
         fe.advance(1e-3, [0.0, 0.0, first_contact - 0.01], [1, 0, 0, 0], [0, 0, -2.0], [0, 0, 0])
@@ -165,3 +172,12 @@ def test_initialization_at_a_vertical_load_finds_the_rim_height(tire, first_cont
     assert again.outputs["force"][2] == pytest.approx(W, rel=1e-3)
     with pytest.raises(ModelError, match="vertical load"):
         TireForceElement(tire).initialize([0.0, 0.0, 0.5], vertical_load=-1.0)
+
+
+def test_an_unreachable_vertical_load_is_refused_naming_it(tire):
+    """1 MN is beyond what the tire can carry: the press-down stops at half the section
+    height and says the load cannot be reached, naming it and what the tire carries
+    there (before issue 13: a press-down to 4000 mm that stalled after 27 s)."""
+    with pytest.raises(ModelError, match=r"vertical load 1e\+06 N cannot be reached: pressed .* mm, 50% of the "
+                                         r"section height, the tire carries \d+ N"):
+        TireForceElement(tire).initialize([0.0, 0.0, 0.5], vertical_load=1e6)

@@ -96,3 +96,56 @@ def test_checked_solve_says_when_no_solver_is_accurate(monkeypatch):
     monkeypatch.setattr(linsolve, "factorize", lambda K, backend=None: _Off(K, 0.9))
     with pytest.raises(RuntimeError, match=r"backward error .* needed"):
         linsolve.solve_checked(K, b, rtol=1e-30, refinements=0)
+
+
+# -- dynamics: small loads are not lost in the tolerance ---------------------------------------
+G = 9.80665
+
+
+@pytest.fixture(scope="module")
+def small_tire():
+    from tire_core.tire import build_tire
+    return build_tire(n_around=32, n_across=8)
+
+
+def test_a_tire_on_a_falling_rim_falls_at_g_and_weighs_nothing(small_tire):
+    """The rim in free fall, given as any master would sample it: z = z0 - g t^2 / 2 and
+    v = -g t at each communication point.  The inflated tire on it, force element
+    defaults (rtol 1e-3): the tire falls with the rim, its momentum is -m g t (within 1 %
+    after 10 ms), and once the start has passed (the first step knows no acceleration
+    yet) the rim feels no weight (within 1 % of m g over the second half).  Before issue
+    13 the tire's weight, 88 N, lay below the default tolerance beside the pressure
+    forces: Newton took no iteration, the free nodes kept their velocity, and the rim
+    carried them."""
+    from tire_core.force_element import TireForceElement
+    fe = TireForceElement(small_tire).initialize([0.0, 0.0, 0.6])
+    m = float(fe.mass.M_phi.sum())
+    h, n = 1e-4, 100
+    Fz = []
+    for k in range(n):
+        t = k * h
+        o = fe.advance(h, [0.0, 0.0, 0.6 - 0.5 * G * t * t], [1, 0, 0, 0], [0.0, 0.0, -G * t], [0, 0, 0])
+        Fz.append(o["force"][2])
+    P = fe.integrator.momenta(fe.state)[0]
+    assert abs(P[2] / (-m * G * n * h) - 1.0) < 0.01, f"momentum {P[2]:.4g} vs -m g t = {-m * G * n * h:.4g} N s"
+    late = np.abs(Fz[n // 2:]).max()
+    assert late < 0.01 * m * G, f"rim force up to {late:.3g} N in free fall (weight {m * G:.1f} N)"
+
+
+def test_a_tire_on_a_held_rim_balances_its_weight_by_the_rim_force(small_tire):
+    """The rim held still in the air: the impulse of gravity and of the rim on the tire
+    equals the tire's momentum, m g t + integral F dt = -P (F: force of the tire on
+    the rim), within 1 % of m g t over 10 ms.  Before issue 13 the rim force stayed at
+    the beads' weight and nothing else moved."""
+    from tire_core.force_element import TireForceElement
+    fe = TireForceElement(small_tire).initialize([0.0, 0.0, 0.6])
+    m = float(fe.mass.M_phi.sum())
+    h, n = 1e-4, 100
+    impulse = 0.0
+    for _ in range(n):
+        impulse += h * fe.advance(h, [0.0, 0.0, 0.6], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])["force"][2]
+    P = fe.integrator.momenta(fe.state)[0][2]
+    t = n * h
+    assert abs(-m * G * t - impulse - P) < 0.01 * m * G * t, \
+        f"momentum {P:.4g} N s, gravity {-m * G * t:.4g}, rim impulse on the tire {-impulse:.4g}"
+    assert impulse < -0.5 * m * G * t * 0.1, "the rim carries more than the beads' weight once the tire sags"

@@ -139,8 +139,8 @@ def test_material_damping_gives_the_rayleigh_damping_ratio():
 
 
 def test_rim_moment_of_a_spin_up_in_the_air_is_the_tire_inertia_torque():
-    """A rim spun up at a constant angular acceleration alpha, its spin rate updated at
-    each 1 ms communication step (as a vehicle master does): the moment of the tire on
+    """A rim spun up at a constant angular acceleration alpha, its angle and spin rate
+    sampled at each 1 ms communication step (as a vehicle master does): the moment of the tire on
     the rim is -I alpha, with I the tire's moment of inertia about the axle from its
     mass matrix (quasi-rigid: the first torsional mode is far above 1/(1 ms)).  Before
     the prescribed nodes took the rim's own velocity, the midpoint recursion made their
@@ -158,9 +158,9 @@ def test_rim_moment_of_a_spin_up_in_the_air_is_the_tire_inertia_torque():
     th = om = 0.0
     My = []
     for k in range(12):
-        om1 = om + alpha * H
-        wm = 0.5 * (om + om1)
-        out = fe.advance(H, [0.0, 0.0, 2.0], [np.cos(th / 2), 0.0, np.sin(th / 2), 0.0], [0, 0, 0], [0.0, wm, 0.0])
+        # the rim's state at t_k, as a master samples it
+        t = k * H
+        th, om = 0.5 * alpha * t * t, alpha * t
+        out = fe.advance(H, [0.0, 0.0, 2.0], [np.cos(th / 2), 0.0, np.sin(th / 2), 0.0], [0, 0, 0], [0.0, om, 0.0])
         My.append(out["moment"][1])
-        th, om = th + wm * H, om1
     assert np.mean(My[4:]) == pytest.approx(-I * alpha, rel=0.05)

@@ -30,6 +30,7 @@ from .element import assemble_shell, element_strains, shell_force_step
 from .errors import ConvergenceError, ModelError
 from .linsolve import LinearSolver
 from .mass import MassMatrix
+from .newton import at_round_off_floor, correction_size, floor_note
 
 
 @dataclass
@@ -287,7 +288,8 @@ class MidpointIntegrator:
                 return None, StepInfo(False, it, nfact, res, f"residual not finite at iteration {it} (t = {t1:.6g} s)")
             # converged: below the tolerance, or at the round-off floor of the force with a
             # last correction that no longer moves the step
-            at_floor = rn <= 10.0 * noise and last_du <= 1e-9 * step_size
+            at_floor = ((rn <= 10.0 * noise and last_du <= 1e-9 * step_size)
+                        or at_round_off_floor(res, last_du, max(float(np.abs(X1).max()), self.size)))
             if rn <= max(self.rtol * scale, 1e-300) or at_floor or dofs.n_free == 0:
                 V1 = 2.0 * (X1 - X0) / dt - V0
                 W1 = 2.0 * (D1 - D0) / dt - W0
@@ -295,7 +297,9 @@ class MidpointIntegrator:
                 W1[self.held_dir] = 0.0
                 new = DynamicState(t1, X1, D1, V1, W1, T1, H1 if nh else None)
                 self._last = (new, V0, W0, E1)
-                return new, StepInfo(True, it, nfact, res, "converged", r6)
+                tol = self.rtol * scale
+                why = "converged" if rn <= tol or dofs.n_free == 0 else floor_note(rn, scale, last_du)
+                return new, StepInfo(True, it, nfact, res, why, r6)
             if it == self.max_iter:
                 break
             if refresh:
@@ -355,7 +359,7 @@ class MidpointIntegrator:
                 refresh = True
                 hist = []
                 continue
-            last_du = alpha * max(np.abs(full[:, :3]).max(), self.size * np.abs(full[:, 3:]).max())
+            last_du = alpha * correction_size(full, self.size)
             # refresh the factorization when the iteration does not contract fast
             refresh = not self.reuse or alpha < 1.0 or rnt > self.contraction * rn
             if alpha == 1.0 and len(hist) < self.broyden_memory:
@@ -397,9 +401,9 @@ class MidpointIntegrator:
         W1 = 2.0 * (D1 - D0) / dt - W0
         inertia = self.mass.times((V1 - V0) / dt, (W1 - W0) / dt)
         r6 = inertia + f6
-        ext = np.zeros_like(f6)
+        ext = balanced = np.zeros_like(f6)
         if self.loads is not None:
-            ext = self.loads.force_step(X0, D0, X1, D1, lam, dt, H0, H1)
+            ext, balanced = self.loads.force_step(X0, D0, X1, D1, lam, dt, H0, H1, split=True)
             r6 -= ext
         r5 = _reduce(r6, Tm)
         if want_tangent:
@@ -408,7 +412,7 @@ class MidpointIntegrator:
                 self.loads.add_tangent_step(X0, D0, X1, D1, Tm, T1, lam, dt, dofs, data, H0)
             # derivative of the projector onto the plane orthogonal to d_{n+1/2}
             _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
-        scale = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
+        scale = _force_scale(inertia, f6, ext, balanced)
         if not want_noise:
             return r5, r6, data, scale, noise_est
         return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(X1, D1, dt)))
@@ -428,6 +432,29 @@ class MidpointIntegrator:
         """Round-off of the inertia term: the positions enter as differences over dt^2."""
         return 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
                                     + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
+
+
+#: the tolerance's scale is at most this many times the forces that move the tire
+#: (see :func:`_force_scale`)
+MOTION_SCALE_FACTOR = 10.0
+
+
+def _force_scale(inertia, f6, ext, balanced):
+    """The force scale that Newton's tolerance is relative to.
+
+    The largest of the inertia, internal and external force norms, but at most
+    :data:`MOTION_SCALE_FACTOR` times the larger of the inertia (the step's change of
+    momentum) and the external forces other than the balanced ones (a pressure on a
+    closed cavity).  An inflated tire's internal and pressure forces are large and
+    balance each other; measured against them alone, a load that moves the tire but is
+    small beside them, its weight in the air, lay below the default tolerance 1e-3 and
+    was never applied (issue 13).  Rolling on the road, inertia and contact are within
+    a factor of 7-8 of the pressure forces (48 x 10, 20 km/h), so the factor 10 leaves
+    that tolerance as it was.
+    """
+    full = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
+    motion = max(np.linalg.norm(inertia), np.linalg.norm(ext - balanced))
+    return min(full, MOTION_SCALE_FACTOR * motion)
 
 
 @njit(cache=True)

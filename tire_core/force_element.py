@@ -11,8 +11,11 @@ about the rim centre, summed from the bead reactions.
   from first contact to that pose (press-down at constant pressure, with gravity), so a
   dynamic run starts from equilibrium.  A rim high above the road starts in the air.
 * :meth:`TireForceElement.advance` integrates one communication step of any length in
-  equal substeps no longer than ``dt``, with the rim pose extrapolated from the inputs
-  at the start of the step (constant linear and angular velocity).  A step that fails is
+  equal substeps no longer than ``dt``.  The rim moves on a C1 blend from where the last
+  step left it to the pose that the inputs at the step's start extrapolate to at its end
+  (constant linear and angular velocity; :class:`~tire_core.rim.RimMotion`), so inputs
+  that do not quite match the last extrapolation give a smooth motion and a sound
+  force; a mismatch beyond plausible accelerations is refused.  A step that fails is
   retried with halved substeps; if that fails too the element is left exactly as it
   was at the start of the step and :class:`~tire_core.errors.ConvergenceError` says
   where.
@@ -49,6 +52,21 @@ from .state_io import ForceElementState, state_from_bytes, state_to_bytes  # noq
 STANDARD_GRAVITY = 9.80665
 #: largest |q| - 1 accepted for a rim quaternion before it is refused (it is normalised)
 QUATERNION_TOLERANCE = 1e-6
+#: the largest rim acceleration [m/s^2] with which :meth:`TireForceElement.advance`
+#: absorbs a mismatch between the inputs and the last step's extrapolation (a mismatch
+#: d over a step h needs 2 d / h^2).  A wheel's hub sees some 10 g over a cleat or a
+#: pothole; 100 g is taken as beyond any plausible motion.  A master that holds its
+#: inputs over a step (zero-order hold) leaves a mismatch of a h^2 / 2 for a rim
+#: accelerating at a, well inside.
+MAX_RIM_ACCELERATION = 1.0e3
+#: the same for the rim's rotation [rad/s^2].  Braking a wheel from 100 km/h to lock
+#: within 50 ms takes some 2e3 rad/s^2; over a cleat, the wheel of the quarter car
+#: (spin inertia 0.6 kg m^2 besides the tire's) swings at up to 1e3-1e4 rad/s^2 with
+#: the tire's wind-up mode.  Spin inputs left at zero at 100 km/h jump by 1.8e5.
+MAX_RIM_ANGULAR_ACCELERATION = 1.0e5
+#: deepest static press-down that an initialization at a vertical load tries, as a
+#: fraction of the section height
+MAX_PRESS_DOWN = 0.5
 #: internal step of the dynamics [s]: resolves the belt modes up to about 500 Hz with
 #: 20 steps per period, and a 20 mm cleat at 40 km/h with 18 steps
 DEFAULT_STEP = 1e-4
@@ -92,14 +110,26 @@ class TireForceElement:
         Newton iterations allowed per substep.
     max_halvings : int
         How often a failing substep is halved before the communication step is refused.
+    max_rim_acceleration, max_rim_angular_acceleration : float
+        Plausibility limits [m/s^2, rad/s^2] of the inputs' mismatch with the last
+        step's extrapolation (defaults :data:`MAX_RIM_ACCELERATION`,
+        :data:`MAX_RIM_ANGULAR_ACCELERATION`): a larger jump is refused
+        (:class:`~tire_core.errors.ModelError`), the element left as it was.
+    rim_extrapolation : {"second", "end"}
+        What the inputs of a step are (:class:`~tire_core.rim.RimMotion`): "second"
+        (default), the rim's state at the step's start, extrapolated to second order;
+        "end", the rim's state at the step's end (a Gauss-Seidel master's).
     """
 
     def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
                  penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
                  gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=DEFAULT_RTOL, max_iter=20, max_halvings=4,
-                 friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS):
+                 friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS,
+                 max_rim_acceleration=MAX_RIM_ACCELERATION, max_rim_angular_acceleration=MAX_RIM_ANGULAR_ACCELERATION,
+                 rim_extrapolation="second"):
         for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
-                            ("gravity", gravity, 0.0)):
+                            ("gravity", gravity, 0.0), ("max_rim_acceleration", max_rim_acceleration, None),
+                            ("max_rim_angular_acceleration", max_rim_angular_acceleration, None)):
             if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):
                 req = "> 0" if lo is None else f">= {lo:g}"
                 raise ModelError(f"{name} = {v!r} must be finite and {req}")
@@ -114,6 +144,8 @@ class TireForceElement:
         self.dt = float(dt)
         self.gravity = float(gravity)
         self.max_halvings = int(max_halvings)
+        self.max_rim_acceleration = float(max_rim_acceleration)
+        self.max_rim_angular_acceleration = float(max_rim_angular_acceleration)
         self.contact = Contact(m, self.road, penalty, elements=tire.contact_elements, points=int(contact_points),
                                friction=friction, v_reg=v_reg, friction_model=friction_model,
                                tread_stiffness=tread_stiffness)
@@ -123,7 +155,7 @@ class TireForceElement:
         if self.gravity > 0:
             self.loads.nodal_force(np.arange(m.n_nodes),
                                    np.asarray(self.mass.M_phi.sum(axis=1)).ravel()[:, None] * [0.0, 0.0, -self.gravity])
-        self.rim = RimMotion(tire)
+        self.rim = RimMotion(tire, rim_extrapolation)
         self.integrator = MidpointIntegrator(m, loads=self.loads, motion=self.rim, damping=damping, rtol=rtol,
                                              max_iter=int(max_iter))
         self.rim_radius = float(np.hypot(m.X0[tire.bead, 0], m.X0[tire.bead, 2]).max())
@@ -132,7 +164,8 @@ class TireForceElement:
                              damping=float(damping), penalty=float(penalty), contact_points=int(contact_points),
                              dt=self.dt, gravity=self.gravity, v_reg=float(v_reg), rtol=float(rtol),
                              max_iter=int(max_iter), max_halvings=self.max_halvings,
-                             friction_model=friction_model, tread_stiffness=float(tread_stiffness))
+                             friction_model=friction_model, tread_stiffness=float(tread_stiffness),
+                             rim_extrapolation=rim_extrapolation)
         h = hashlib.sha256()
         for a in (m.X0, m.D0, m.conn, m.thickness):
             h.update(np.ascontiguousarray(a).tobytes())
@@ -210,7 +243,10 @@ class TireForceElement:
             # secant on the rim travel, from a stiffness estimate of 250 N/mm (the
             # default tire at 2.5 bar, tests/test_tire.py)
             history = [(0.0, 0.0)]
-            nxt = vertical_load / 2.5e5
+            # the deepest press-down tried: half the section height (a real tire bottoms
+            # out on its rim at 35-40 % of it)
+            cap = MAX_PRESS_DOWN * (self.unloaded_radius - self.rim_radius)
+            nxt = min(vertical_load / 2.5e5, cap)
         for it in range(12):
             if targets is not None:
                 nxt = next(targets, None)
@@ -220,8 +256,12 @@ class TireForceElement:
                 (d0, f0), (d1, f1) = history[-2], history[-1]
                 if abs(f1 - vertical_load) <= 1e-4 * vertical_load:
                     break
+                if d1 >= cap and f1 < vertical_load:
+                    raise ModelError(f"initial vertical load {vertical_load:g} N cannot be reached: pressed "
+                                     f"{d1 * 1e3:.1f} mm, {MAX_PRESS_DOWN:.0%} of the section height, the tire "
+                                     f"carries {f1:.0f} N (init.vertical_load must be below that)")
                 nxt = d1 + (vertical_load - f1) * (d1 - d0) / (f1 - f0) if f1 != f0 else 1.5 * d1
-                nxt = float(np.clip(nxt, 0.25 * d1, 2.0 * d1 + 1e-3))
+                nxt = float(min(np.clip(nxt, 0.25 * d1, 2.0 * d1 + 1e-3), cap))
             state, load, fc, npts = self._press(state, c, first_contact, travel, nxt, progress)
             travel = nxt
             if targets is None:
@@ -274,14 +314,31 @@ class TireForceElement:
         saved = self.get_state()
         t0 = self.state.t
         n = max(1, int(np.ceil(h / self.dt * (1.0 - 1e-12))))
-        self.rim.set(t0, c, q, v, w)
+        jump, turn, dv, dw = self.rim.blend(t0, h, c, q, v, w)
+        # the blend absorbs the inputs' mismatch with the last extrapolation within the
+        # step; a mismatch that would take more than the plausible accelerations to
+        # absorb is not a motion but an inconsistent input
+        acc = max(2.0 * jump / h ** 2, dv / h)
+        alpha = max(2.0 * turn / h ** 2, dw / h)
+        if acc > self.max_rim_acceleration or alpha > self.max_rim_angular_acceleration:
+            expected, ve, we = self.rim.a[0], self.rim.a[2], self.rim.a[3]
+            self.set_state(saved)
+            raise ModelError(
+                f"rim input at t = {t0:.6g} s does not continue the motion of the previous inputs: it is "
+                f"{jump * 1e3:.4g} mm and {np.degrees(turn):.4g} deg off the pose they extrapolate to (centre "
+                f"{np.round(expected, 6).tolist()} m), its velocity {dv:.4g} m/s and angular velocity {dw:.4g} rad/s "
+                f"off theirs ({np.round(ve, 4).tolist()} m/s, {np.round(we, 4).tolist()} rad/s). Over the step of "
+                f"{h:.3g} s that needs {acc:.3g} m/s^2 and {alpha:.3g} rad/s^2, beyond the plausible "
+                f"{self.max_rim_acceleration:g} m/s^2 and {self.max_rim_angular_acceleration:g} rad/s^2 "
+                f"(max_rim_acceleration, max_rim_angular_acceleration). The inputs must be the rim's state at the "
+                f"communication point, with the velocities (rim.lin_vel, rim.ang_vel) that carry it to the next")
         self.integrator._lu = None
-        # the bead nodes start the step with the velocity of the new rim motion.  Left to
-        # the midpoint recursion (V1 = 2 dX/dt - V0) they would ring whenever the rim
-        # velocity changes between communication steps, and the ringing enters the rim
-        # reaction as a spurious inertia force proportional to the change (it turned a
-        # vehicle's wheel spin unstable).  Within the step the recursion is kept, so the
-        # discrete momentum balance of the step holds exactly.
+        # the bead nodes start the step with the velocity of the rim motion (that of the
+        # blend at t0, the last step's end velocity).  Left to the midpoint recursion
+        # (V1 = 2 dX/dt - V0) they would ring, and the ringing would enter the rim
+        # reaction as a spurious inertia force (it turned a vehicle's wheel spin
+        # unstable).  Within the step the recursion is kept, so the discrete momentum
+        # balance of the step holds exactly.
         st = self.state.copy()
         b = self.tire.bead
         st.V[b], st.W[b] = self.rim.velocity(t0)

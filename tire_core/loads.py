@@ -109,23 +109,30 @@ class Loads:
             k += n
             yield ld, n, (None if H0 is None else H0[rows]), (None if H1 is None else H1[rows])
 
-    def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
+    def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None, split=False):
         """External force for a time step from (X0, D0) to (X1, D1): at the midpoint, or a
         load's own ``force_step`` (a discrete gradient, friction) where it has one.  H0
         (history_size(), 3): the loads' state at the start (None: zero); H1, if given,
-        receives it at the end."""
+        receives it at the end.
+
+        With ``split``, returns ``(f, f_balanced)``: the total and the part of the loads
+        that are balanced as a whole (``balanced`` True: a pressure on a closed cavity)."""
         Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
         f = lam * self.dead
         if np.any(self.moment):
             f[:, 3:] += lam * np.cross(self.moment, Dm)
+        fb = np.zeros_like(f) if split else None
         for ld, n, h0, h1 in self._histories(H0, H1):
             if n:
-                f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1)
+                fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1)
             elif hasattr(ld, "force_step"):
-                f += ld.force_step(self.model, X0, D0, X1, D1, lam, dt)
+                fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt)
             else:
-                f += ld.force(self.model, Xm, Dm, lam)
-        return f
+                fl = ld.force(self.model, Xm, Dm, lam)
+            f += fl
+            if split and getattr(ld, "balanced", False):
+                fb += fl
+        return (f, fb) if split else f
 
     def add_tangent_step(self, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
         """Add ``-d f_ext / d q_{n+1}`` of :meth:`force_step` into the tangent data: a load's

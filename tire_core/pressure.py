@@ -160,6 +160,13 @@ class Pressure:
         """Volume enclosed by the loaded elements and the closure [m^3]."""
         return enclosed_volume(X, self._surface)
 
+    @property
+    def balanced(self):
+        """True for a closed cavity: the pressure's resultant force and moment on the
+        whole surface vanish, so it moves nothing as a whole (it is left out of the
+        motion scale of the time integrator's tolerance)."""
+        return bool(self.closure.size)
+
     def potential(self, X, lam):
         """-p V, the potential of the pressure on a closed cavity [J]."""
         return -self._p(lam) * self.volume(X)

@@ -48,3 +48,46 @@ def check_unit(q, tol=1e-6, name="quaternion"):
         raise ModelError(f"{name} {q.tolist()} has norm {n:.9g}; a rotation needs a unit quaternion "
                          f"(|norm - 1| <= {tol:g})")
     return q / n
+
+
+def quat_conjugate(q):
+    """The inverse rotation of a unit quaternion."""
+    q = np.asarray(q, float)
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_to_rotvec(q):
+    """Rotation vector (3,) of a unit quaternion, the shortest one (|w| <= pi)."""
+    q = np.asarray(q, float)
+    if q[0] < 0.0:
+        q = -q
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-12:
+        return 2.0 * q[1:]
+    return 2.0 * np.arctan2(s, q[0]) * q[1:] / s
+
+
+def _skew(r):
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def left_jacobian(r):
+    """J(r) with ``omega = J(r) r_dot`` for the rotation exp(r(t)) (x) q0 (global frame):
+    I + (1 - cos t)/t^2 [r]x + (t - sin t)/t^3 [r]x^2, t = |r|."""
+    r = np.asarray(r, float)
+    t = float(np.linalg.norm(r))
+    S = _skew(r)
+    if t < 1e-6:
+        return np.eye(3) + 0.5 * S + S @ S / 6.0
+    return np.eye(3) + (1.0 - np.cos(t)) / t ** 2 * S + (t - np.sin(t)) / t ** 3 * S @ S
+
+
+def left_jacobian_inverse(r):
+    """The inverse of :func:`left_jacobian`:
+    I - [r]x / 2 + (1/t^2 - (1 + cos t)/(2 t sin t)) [r]x^2."""
+    r = np.asarray(r, float)
+    t = float(np.linalg.norm(r))
+    S = _skew(r)
+    if t < 1e-6:
+        return np.eye(3) - 0.5 * S + S @ S / 12.0
+    return np.eye(3) - 0.5 * S + (1.0 / t ** 2 - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t))) * S @ S
