@@ -124,13 +124,19 @@ def _vertical_sine(tire, H, T=0.1):
     return out
 
 
-def test_a_zero_order_hold_master_at_1_ms_agrees_with_one_at_a_tenth_of_that(tire):
+@pytest.fixture(scope="module")
+def coarse_tire():
+    return build_tire(n_around=24, n_across=6)
+
+
+def test_a_zero_order_hold_master_at_1_ms_agrees_with_one_at_a_tenth_of_that(coarse_tire):
     """The 5 mm, 10 Hz vertical motion at H = 1 ms against H = 0.1 ms (one internal step
-    per communication step): within 5 % of the Fz range, RMS over 0.1 s.  Before issue
-    13 the beads jumped to each new input within the first internal step: 1427 N RMS,
-    38 % of the range on this mesh; now 25 N, 0.8 %."""
-    ref = _vertical_sine(tire, 1e-4)
-    coarse = _vertical_sine(tire, 1e-3)
+    per communication step): within 5 % of the Fz range, RMS over 75 ms (the deepest
+    and the highest rim position).  Before issue 13 the beads jumped to each new input
+    within the first internal step: 1405 N RMS, 40 % of the range on this 24 x 6 mesh
+    (1427 N, 38 % on 32 x 8); now 16 N, 0.5 % (25 N, 0.8 %)."""
+    ref = _vertical_sine(coarse_tire, 1e-4, T=0.075)
+    coarse = _vertical_sine(coarse_tire, 1e-3, T=0.075)
     Fr = np.interp(coarse[:, 0], ref[:, 0], ref[:, 1])
     rng = np.ptp(ref[:, 1])
     assert rng > 2000.0, f"Fz range {rng:.0f} N: the motion did not load the tire"
