@@ -148,7 +148,9 @@ def test_direct_strain_kernel_matches_the_strain_forms(rng):
         s1, B1 = np.empty(NF), np.empty((NF, 8, 3))
         s2, B2 = np.empty(NF), np.full((NF, 8, 3), np.nan)
         _strains(Xe, s0, FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, s1, B1)
-        _strains_direct(Xe, s0, s2, B2)
+        # want_B given (its default), so that the specialisation of the kernels' calls is
+        # reused, not one for the omitted argument compiled for this test alone
+        _strains_direct(Xe, s0, s2, B2, True)
         assert np.abs(s1 - s2).max() < 1e-14 and np.abs(B1 - B2).max() < 1e-14
 
 
@@ -195,7 +197,11 @@ def test_force_only_step_kernel_matches_assemble_shell(model, rng):
         W_a = assemble_shell(Xm, Dm, T1, X1, D1, T1, model.conn, model.s0, E0, 0.5, visc, model.Dw,
                              np.zeros((0, 20, 20), np.int64), f_a, np.zeros(0), False, n_a, False)
         f_b, n_b = np.zeros((model.n_nodes, 6)), np.zeros(1)
-        W_b = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_b, n_b)
+        # every argument given (the defaults want_energy = want_noise = True and no end
+        # strains), as the integrator calls it: numba caches no specialisation with an
+        # omitted array default and would compile one anew in every process
+        W_b = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_b, n_b,
+                               True, True, np.zeros((0, 0)))
         assert np.array_equal(n_a, n_b) and W_a == W_b
         diff = float(np.linalg.norm(f_a - f_b))
         assert 0.0 < np.sqrt(n_a[0]) and diff <= np.sqrt(n_a[0]), \

@@ -36,7 +36,7 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(cas
     tread deflection at the start of the step) is the derivative of the step residual."""
     road, mu, law, kt, u0 = _CASES[case]
     X, c = rectangle(0.1, 0.1, 3, 3)
-    X = X[:, [1, 0, 2]]
+    X = np.ascontiguousarray(X[:, [1, 0, 2]])   # C order, as the solver's own arrays (one compile)
     m = ShellModel(X, c, Section(0.004, Isotropic(1e7, 0.4, density=1000.0)))
     con = Contact(m, road, 1e9, points=3, friction=mu, v_reg=0.05, friction_model=law, tread_stiffness=kt)
     integ = MidpointIntegrator(m, loads=Loads(m).add(con))
@@ -90,7 +90,7 @@ def test_brush_law_sticks_as_a_spring_and_slides_at_the_coulomb_force():
     past the cap mu N/(kt A), the deflection stays at the cap and, from a capped start,
     the friction is mu N (Coulomb)."""
     X, c = rectangle(0.1, 0.1, 2, 2)
-    X = X[:, [1, 0, 2]]
+    X = np.ascontiguousarray(X[:, [1, 0, 2]])   # C order, as the solver's own arrays (one compile)
     m = ShellModel(X, c, Section(0.004, Isotropic(1e7, 0.4, density=1000.0)))
     eps, mu, kt, g, A = 1e9, 0.8, 1e8, 1e-3, 0.01
     # the outer surface chi = phi + h/2 d lies 1 mm below the ground
