@@ -146,10 +146,11 @@ def test_default_penalty_keeps_penetration_below_a_millimetre_at_rated_load(flat
     assert flat_25.penetration[k] < 1e-3, f"penetration {flat_25.penetration[k] * 1e3:.2f} mm at {Fz[k]:.0f} N"
 
 
-def test_stiffness_rises_with_pressure(tire):
+def test_stiffness_rises_with_pressure(tire, inflated):
     ks = []
     for p in (1.5e5, 2.5e5, 3.5e5):
-        r = press(tire, p, "flat", 0.015, steps=3)
+        # at 2.5 bar the module's inflation (the one press() would compute) is reused
+        r = press(tire, p, "flat", 0.015, steps=3, inflated=inflated if p == 2.5e5 else None)
         assert r.converged, r.message
         ks.append(r.stiffness())
     assert ks[0] < ks[1] < ks[2], f"stiffness {np.round(np.array(ks) / 1e3)} N/mm at 1.5/2.5/3.5 bar"
@@ -188,9 +189,13 @@ def test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat():
     from tire_core.road import Cleat
     d_eval = np.arange(5, 36, 5) * 1e-3
 
+    inflated = {}           # (n_around, n_across) -> (tire, inflation): the 64 x 16 one serves twice
+
     def curve(na, nc, pts):
-        t = build_tire(n_around=na, n_across=nc)
-        inf = inflate(t, 2.5e5)
+        if (na, nc) not in inflated:
+            t = build_tire(n_around=na, n_across=nc)
+            inflated[na, nc] = t, inflate(t, 2.5e5)
+        t, inf = inflated[na, nc]
         low = lowest_point(t, inf.state)
         half_element = np.pi * 0.317 / 64
         road = Cleat(0.010, 0.020, x=low[0] + half_element, z0=low[2] - 0.010)
