@@ -1,3 +1,7 @@
+import fcntl
+import hashlib
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -5,6 +9,64 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from tire_core.director import nodal_bases, update_directors
+
+
+# -- numba: each kernel signature compiled once, however many test processes ----------------
+def _serialise_numba_compiles():
+    """Hold an exclusive file lock per cached kernel while this process compiles it.
+
+    The suite runs in several processes (``-n auto``), all caching the kernels in
+    ``tire_core/__pycache__`` (``cache=True``).  numba writes each cache file atomically,
+    but a kernel's index is read, extended and written back: two processes saving two
+    signatures of one kernel at once can leave an index entry that names the other
+    signature's object code (numba/numba#4807).  And two processes that both need a kernel
+    nobody has cached yet both compile it, which on a fresh clone doubles the ~2 min of
+    cold compiles.  Under the lock the second process waits, then finds the first one's
+    entry (numba reads the index afresh at every lookup) and loads it.
+
+    No deadlock: within a process the locks are taken under numba's own (re-entrant)
+    compiler lock, one thread at a time; across processes they nest in call order (a
+    caller's lock, then its callees'), and kernel calls form no cycles.  Where no lock
+    file can be made, a kernel compiles unlocked, as numba does on its own."""
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.core.dispatcher import Dispatcher
+
+    compile_ = Dispatcher.compile
+    if getattr(compile_, "_shelltire_locked", False):
+        return
+    lock_dir = Path(tempfile.gettempdir()) / f"shelltire-numba-locks-{os.getuid()}"
+    held = {}                   # lock path -> [open file, depth] (a kernel re-entered)
+
+    def compile(self, sig):
+        index = getattr(getattr(getattr(self, "_cache", None), "_cache_file", None), "_index_path", None)
+        if index is None:       # not cached on disk: nothing shared with other processes
+            return compile_(self, sig)
+        path = lock_dir / (hashlib.sha1(str(index).encode()).hexdigest() + ".lock")
+        with global_compiler_lock:
+            entry = held.get(path)
+            if entry is None:
+                try:
+                    lock_dir.mkdir(exist_ok=True)
+                    f = open(path, "a")
+                except OSError:
+                    return compile_(self, sig)
+                fcntl.flock(f, fcntl.LOCK_EX)
+                entry = held[path] = [f, 0]
+            entry[1] += 1
+            try:
+                return compile_(self, sig)
+            finally:
+                entry[1] -= 1
+                if entry[1] == 0:
+                    del held[path]
+                    fcntl.flock(entry[0], fcntl.LOCK_UN)
+                    entry[0].close()
+
+    compile._shelltire_locked = True
+    Dispatcher.compile = compile
+
+
+_serialise_numba_compiles()
 
 
 @pytest.fixture
@@ -85,3 +147,103 @@ def c_host(tmp_path_factory):
     subprocess.run(["gcc", "-O1", "-Wall", "-Werror", f"-I{root / 'fmu' / 'native'}", "-o", str(exe),
                     str(root / "tests" / "c_host" / "host.c"), "-ldl"], check=True, capture_output=True)
     return exe
+
+
+# -- parallel runs (pytest-xdist): heaviest first, module fixtures computed once --------------
+# Seconds per test (any parameters), about those of a serial run with warm numba caches;
+# only the order depends on them, so a stale or missing entry costs time, never a result.
+# The host module counts more than its wall time: its two host processes compile the
+# bundled kernels cold (tests/test_fmu_hosts.py) and should do so while the other worker
+# is busy, not at the end.
+_COST = {
+    "test_fmu_hosts.py::test_c_host_runs_the_real_fmu_bit_identically_to_fmpy": 200.0,
+    "test_tire.py::test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat": 32.0,
+    "test_dynamics.py::test_free_flight_with_inflation_pressure_conserves_energy_and_momenta": 23.0,
+    "test_dynamics.py::test_free_flight_conserves_energy_and_momenta": 22.0,
+    "test_tire.py::test_uninflated_tire_lifts_off_in_the_middle_of_the_patch": 18.0,
+    "test_tire.py::test_stiffness_rises_with_pressure": 15.0,
+    "test_cosim.py::test_drop_test_settles_to_the_weight": 13.0,
+    "test_tire.py::test_vertical_stiffness_in_the_range_of_real_tires": 10.0,
+    "test_cosim.py::test_fmu_cleat_run_agrees_with_the_monolithic_reference": 8.0,
+    "test_cosim.py::test_iso8608_profile_has_the_class_spectrum": 7.0,
+    "test_element.py::test_element_force_and_tangent_match_central_differences": 4.0,
+    "test_linear_benchmarks.py::test_scordelis_lo_roof_converges_to_reference": 6.0,
+    "test_cli.py::test_press_cli_writes_curves_patches_and_vtk": 6.0,
+    "test_cosim.py::test_halving_the_communication_step_changes_the_cleat_peak_little": 6.0,
+    "test_cosim.py::test_iterated_coupling_rolls_the_fmu_back_and_converges": 4.0,
+    "test_friction_rolling.py::test_free_rolling_has_a_rolling_resistance_of_the_right_sign": 3.5,
+    "test_friction_rolling.py::test_braking_slip_gives_a_force_against_the_slip": 3.0,
+    "test_cosim.py::test_a_discarded_step_is_retried_in_halves": 3.0,
+    "test_cli.py::test_cleat_cli_writes_histories_and_plot": 3.0,
+    "test_friction_rolling.py::test_step_jacobian_with_contact_and_friction_matches_central_differences": 1.5,
+    "test_friction_rolling.py::test_fixed_axle_cleat_run_shows_the_fz_and_fx_spikes": 2.0,
+    "test_static_solver.py::test_a_chattering_contact_stops_the_path_instead_of_creeping_for_ever": 2.0,
+    "test_fmu.py::test_instances_in_one_process_are_independent": 2.0,
+    "test_element.py::test_force_only_step_kernel_matches_assemble_shell": 1.0,
+    "test_cli.py::test_demo_cli_writes_the_sze_benchmarks": 1.6,
+    "test_rim_dynamics.py::test_material_damping_gives_the_rayleigh_damping_ratio": 1.5,
+    "test_road_contact.py::test_closest_point_matches_brute_force": 1.0,
+}
+_DEFAULT_COST = 0.5
+# module fixtures cheap enough to compute on both workers (a mesh, a coarse inflation):
+# they do not tie a module's tests to one worker
+_CHEAP_FIXTURES = {"tire", "first_contact"}
+
+
+def _cost(item):
+    name = item.nodeid.split("::", 1)[0].rsplit("/", 1)[-1]
+    base = item.nodeid.split("[", 1)[0]
+    test = base.split("::", 1)[-1] if "::" in base else ""
+    return _COST.get(f"{name}::{test}", _DEFAULT_COST)
+
+
+def _module_fixtures(item):
+    """The module-, class- or package-scoped fixtures an item needs (itself or through
+    other fixtures), which are computed once per module and worker, except the cheap
+    ones."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return set()
+    names = set()
+    for name in set(info.names_closure) - _CHEAP_FIXTURES:
+        defs = info.name2fixturedefs.get(name)
+        if defs and str(defs[-1].scope).rsplit(".", 1)[-1].lower() in ("module", "class", "package"):
+            names.add(name)
+    return names
+
+
+def pytest_collection_modifyitems(config, items):
+    """In an xdist worker: put the tests of a module that share a module-scoped fixture
+    into one xdist_group (``--dist loadgroup`` sends a group to one worker, so the
+    fixture is computed once), leave the others free to go to either worker, and order
+    the groups and free tests heaviest first (with ``--no-loadscope-reorder`` the
+    scheduler hands them out in this order, so the two workers finish together).  Every
+    worker computes the same order from the same collection, as xdist requires.  A
+    serial run keeps pytest's order."""
+    if not hasattr(config, "workerinput"):
+        return
+    units = {}                                      # unit key -> [items]
+    for item in items:
+        module = item.nodeid.split("::", 1)[0]
+        key = module + "::shared" if _module_fixtures(item) else item.nodeid
+        units.setdefault(key, []).append(item)
+    for key, members in units.items():
+        if key.endswith("::shared"):
+            for item in members:
+                item.add_marker(pytest.mark.xdist_group(key))
+    first = {key: i for i, key in enumerate(units)}
+    order = sorted(units, key=lambda k: (-sum(_cost(i) for i in units[k]), first[k]))
+    items[:] = [item for key in order for item in units[key]]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _private_fmu_extractions(tmp_path_factory):
+    """cosim.tires.unzip_cached extracts FMUs under $SHELLTIRE_CACHE (default
+    ~/.cache/shelltire): keep the suite's extractions in its own temporary directory."""
+    old = os.environ.get("SHELLTIRE_CACHE")
+    os.environ["SHELLTIRE_CACHE"] = str(tmp_path_factory.mktemp("shelltire_cache"))
+    yield
+    if old is None:
+        os.environ.pop("SHELLTIRE_CACHE", None)
+    else:
+        os.environ["SHELLTIRE_CACHE"] = old
