@@ -12,9 +12,9 @@ as 1e-3; the FMU integrates from its own time, so a last-bit difference in the
 communication time libcosim passes would not matter either.
 
 Each subprocess starts a fresh interpreter, which compiles the numba kernels of the
-bundled tire_core cold (~20 s on one core) into its own empty NUMBA_CACHE_DIR.  A
-shared cache would not help: numba keys the cache on the source directory's path and
-libcosim unpacks the FMU into a new random directory per process.  So both hosts are
+bundled tire_core cold (~20 s on one core) into its own empty NUMBA_CACHE_DIR.  (The
+FMU keeps its tire_core in a code cache per build, so that outside the tests a second
+process reuses the kernels; here each host gets an empty numba cache on purpose.)  So both hosts are
 started at once, the fmpy reference is computed meanwhile, and the module takes about
 the time of one cold compile.
 """
@@ -113,11 +113,15 @@ def _site_packages():
 
 def _child_env(cache_dir):
     """Environment of a host process: the venv's packages but not the source tree (the
-    FMU must bring its own tire_core and slave), and an empty numba cache of its own."""
+    FMU must bring its own tire_core and slave), an empty numba cache of its own, and
+    the FMU's code cache (SHELLTIRE_CACHE_DIR, where the FMU keeps its tire_core beyond
+    the extraction) in the test's folder, not the user's."""
     env = {k: v for k, v in os.environ.items()
-           if k not in ("LD_PRELOAD", "PYTHONHOME", "SHELLTIRE_LIBPYTHON", "PYTHONPATH", "NUMBA_CACHE_DIR")}
+           if k not in ("LD_PRELOAD", "PYTHONHOME", "SHELLTIRE_LIBPYTHON", "PYTHONPATH", "NUMBA_CACHE_DIR",
+                        "SHELLTIRE_CACHE_DIR")}
     env["PYTHONPATH"] = os.pathsep.join(_site_packages())
     env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    env["SHELLTIRE_CACHE_DIR"] = str(Path(cache_dir).parent / "code")
     return env
 
 
@@ -178,6 +182,7 @@ def hosts(fmu_file, md, vr, unzipdir, case, c_host, tmp_path_factory):
            (unzipdir / "resources").as_uri(), md.guid, str(N_STEPS), repr(H), ",".join(sets),
            ",".join(str(vr[o]) for o in OUTPUTS), "1", str(step_file)]
     procs["c_host"] = _Host(cmd, _child_env(c_cache), c_cache)
+    procs["c_host"].cmd = cmd
     if _has_libcosimpy():
         lc_cache = work / "numba_libcosim"
         args = [json.dumps({str(vr[k]): v for k, v in MESH.items()}),
@@ -268,8 +273,12 @@ def test_c_host_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, case
     assert [g[0] for g in got] == pytest.approx([(k + 1) * H for k in range(N_STEPS)], abs=1e-12)
     got = [g[1:] for g in got]
     _check_reference_is_the_case(reference, case)
-    # the host compiled the FMU's own copy of tire_core (its kernels are cached under that path)
-    bundled = numba_cache_subdir(cache, unzipdir / "resources" / "tire_core")
+    # the host compiled the FMU's own copy of tire_core, kept beyond the extraction in the
+    # code cache (fmu/shelltire_slave.py, _persistent_code), and its kernels are cached
+    # under that path
+    kept = sorted((Path(cache).parent / "code").glob("fmu-*/tire_core"))
+    assert len(kept) == 1, kept
+    bundled = numba_cache_subdir(cache, kept[0])
     assert bundled.is_dir() and any(bundled.glob("*.nbi")), sorted(p.name for p in Path(cache).iterdir())
     assert _compared(got) == _compared(reference)    # bit-identical
     init = got[0][OUTPUTS.index("solver.init_time")]
@@ -291,9 +300,29 @@ def test_libcosimpy_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, 
     assert len(got) == N_STEPS
     _check_reference_is_the_case(reference, case)
     # libcosim unpacks the FMU itself; the slave ran on that copy's tire_core
-    assert "resources" in res["tire_core"] and str(ROOT) not in res["tire_core"], res["tire_core"]
+    # the FMU's own tire_core: from its resources, or kept from them in the code cache
+    assert ("resources" in res["tire_core"] or "/code/fmu-" in res["tire_core"]) \
+        and str(ROOT) not in res["tire_core"], res["tire_core"]
     assert _compared(got) == _compared(reference)    # bit-identical
     init = got[0][OUTPUTS.index("solver.init_time")]
     with capsys.disabled():
         print(f"\n  libcosim: cold init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
               f"Fz {got[-1][1]:.6f} N = fmpy bit for bit")
+
+
+def test_a_second_process_reuses_the_kernels_the_first_compiled(hosts):
+    """The C host again, in a new process with the same caches: the FMU finds its
+    tire_core kept from the first run (the code cache survives the extraction it came
+    from) and numba's kernels compiled for it, so its initialization takes a fraction
+    of the cold one (issue 13: every new process compiled anew, 49-117 s)."""
+    rc, out, err, wall, cache = finish(hosts, "c_host")
+    assert rc == 0, err[-3000:]
+    cold = float(list(csv.reader(io.StringIO(out)))[1][1 + OUTPUTS.index("solver.init_time")])
+    again = _Host(hosts["c_host"].cmd, _child_env(cache), cache)
+    again.thread.join(TIMEOUT)
+    assert again.result is not None, "the second C host did not finish"
+    rc2, out2, err2, wall2 = again.result
+    assert rc2 == 0, err2[-3000:]
+    warm = float(list(csv.reader(io.StringIO(out2)))[1][1 + OUTPUTS.index("solver.init_time")])
+    assert warm < 0.5 * cold, f"initialization {warm:.1f} s in the second process, {cold:.1f} s in the first"
+
