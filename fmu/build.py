@@ -65,9 +65,9 @@ def _rewrite_zip(path, replace):
 
 def _add_initial_unknowns(path):
     """List the outputs under ModelStructure/InitialUnknowns, as FMI 2.0 asks for outputs
-    whose initial value is calculated (pythonfmu writes only ModelStructure/Outputs), and
-    copy the GUID to resources/guid.txt for the FMI layer's check (an importer need not
-    extract modelDescription.xml)."""
+    whose initial value is calculated (pythonfmu writes only ModelStructure/Outputs).
+    (resources/guid.txt, the GUID for our FMI layer's check, is written with that layer
+    by :func:`fmu.native.build.install_into_fmu`.)"""
     import zipfile
     import xml.etree.ElementTree as ET
     with zipfile.ZipFile(path) as z:
@@ -81,8 +81,7 @@ def _add_initial_unknowns(path):
         children = list(ms)
         ms.insert(children.index(outs) + 1 + sum(c.tag == "Derivatives" for c in children), init)
     ET.indent(root)
-    _rewrite_zip(path, {"modelDescription.xml": ET.tostring(root, encoding="UTF-8", xml_declaration=True),
-                        "resources/guid.txt": root.get("guid").encode()})
+    _rewrite_zip(path, {"modelDescription.xml": ET.tostring(root, encoding="UTF-8", xml_declaration=True)})
 
 
 def build_manifest(resources_dir):

@@ -71,8 +71,6 @@ MAX_PRESS_DOWN = 0.5
 #: 20 steps per period, and a 20 mm cleat at 40 km/h with 18 steps
 DEFAULT_STEP = 1e-4
 
-OUTPUT_NAMES = ("force", "moment", "contact_force", "deflection", "contact_points", "iterations",
-                "kinetic", "strain", "pressure_potential", "time")
 
 class TireForceElement:
     """A tire on a rim driven by its pose, pressed on a road.
