@@ -11,12 +11,11 @@ the same numba kernels, and libcosim's 1 ms step (10**6 ns / 1e9) is the same do
 as 1e-3; the FMU integrates from its own time, so a last-bit difference in the
 communication time libcosim passes would not matter either.
 
-Each subprocess starts a fresh interpreter, which compiles the numba kernels of the
-bundled tire_core cold (~20 s on one core) into its own empty NUMBA_CACHE_DIR.  (The
-FMU keeps its tire_core in a code cache per build, so that outside the tests a second
-process reuses the kernels; here each host gets an empty numba cache on purpose.)  So both hosts are
-started at once, the fmpy reference is computed meanwhile, and the module takes about
-the time of one cold compile.
+The C host starts a fresh interpreter, which compiles the numba kernels of the bundled
+tire_core cold (~20 s on one core) into an empty NUMBA_CACHE_DIR; the fmpy reference is
+computed meanwhile.  The FMU keeps its tire_core in a code cache per build
+(SHELLTIRE_CACHE_DIR), so libcosim, started after it with the same caches, and a second
+C host find the kernels compiled: the module takes about the time of one cold compile.
 """
 from __future__ import annotations
 
@@ -170,7 +169,10 @@ print("RESULT " + json.dumps({"rows": rows, "wall": wall, "tire_core": core}))
 
 @pytest.fixture(scope="module")
 def hosts(fmu_file, md, vr, unzipdir, case, c_host, tmp_path_factory):
-    """Both host processes, started together; each test waits for its own."""
+    """The host processes: the C host at once, libcosim once the C host is done, with
+    the same code and numba caches (the C host compiles cold, libcosim then finds the
+    kernels: a second cold compile beside the suite's would only compete for the
+    cores); each test waits for its own."""
     work = tmp_path_factory.mktemp("hosts")
     procs = {}
     # C host: 1 instance; mesh as Integer sets; the pose per step from a file
@@ -184,18 +186,18 @@ def hosts(fmu_file, md, vr, unzipdir, case, c_host, tmp_path_factory):
     procs["c_host"] = _Host(cmd, _child_env(c_cache), c_cache)
     procs["c_host"].cmd = cmd
     if _has_libcosimpy():
-        lc_cache = work / "numba_libcosim"
         args = [json.dumps({str(vr[k]): v for k, v in MESH.items()}),
                 json.dumps({str(vr[k]): v for k, v in case["init"].items()}),
                 json.dumps([{str(vr[k]): v for k, v in s.items()} for s in case["steps"]]),
                 json.dumps([vr[o] for o in OUTPUTS])]
-        env = _child_env(lc_cache)
+        env = _child_env(c_cache)
         env.pop("PYTHONPATH")   # a Python host: the venv's own interpreter
-        procs["libcosim"] = _Host([sys.executable, "-c", LIBCOSIM_SCRIPT, str(fmu_file), str(round(H * 1e9)),
-                                   *args], env, lc_cache, cwd=work)
+        cmd_lc = [sys.executable, "-c", LIBCOSIM_SCRIPT, str(fmu_file), str(round(H * 1e9)), *args]
+        procs["libcosim"] = lambda: _Host(cmd_lc, env, c_cache, cwd=work)
     yield procs
     for h in procs.values():
-        h.stop()
+        if isinstance(h, _Host):
+            h.stop()
 
 
 class _Host:
@@ -229,7 +231,11 @@ def _has_libcosimpy():
 
 
 def finish(procs, name):
-    """(return code, stdout, stderr, wall time [s], numba cache dir) of a host."""
+    """(return code, stdout, stderr, wall time [s], numba cache dir) of a host; a host
+    still to start (libcosim) is started after the C host has finished."""
+    if not isinstance(procs[name], _Host):
+        finish(procs, "c_host")
+        procs[name] = procs[name]()
     h = procs[name]
     h.thread.join(max(1.0, TIMEOUT - (time.perf_counter() - h.started)))
     if h.result is None:
@@ -306,7 +312,7 @@ def test_libcosimpy_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, 
     assert _compared(got) == _compared(reference)    # bit-identical
     init = got[0][OUTPUTS.index("solver.init_time")]
     with capsys.disabled():
-        print(f"\n  libcosim: cold init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
+        print(f"\n  libcosim: init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
               f"Fz {got[-1][1]:.6f} N = fmpy bit for bit")
 
 
