@@ -183,6 +183,11 @@ _COST = {
     "test_cli.py::test_demo_cli_writes_the_sze_benchmarks": 1.6,
     "test_rim_dynamics.py::test_material_damping_gives_the_rayleigh_damping_ratio": 1.5,
     "test_road_contact.py::test_closest_point_matches_brute_force": 1.0,
+    "test_rim_trajectory.py::test_a_zero_order_hold_master_at_1_ms_agrees_with_one_at_a_tenth_of_that": 15.0,
+    "test_newton_robustness.py::test_a_tire_on_a_falling_rim_falls_at_g_and_weighs_nothing": 5.0,
+    "test_newton_robustness.py::test_a_tire_on_a_held_rim_balances_its_weight_by_the_rim_force": 5.0,
+    "test_rim_trajectory.py::test_a_small_mismatch_gives_a_sound_force_and_a_jump_is_refused": 3.0,
+    "test_force_element.py::test_an_unreachable_vertical_load_is_refused_naming_it": 3.0,
 }
 _DEFAULT_COST = 0.5
 # module fixtures cheap enough to compute on both workers (a mesh, a coarse inflation):
