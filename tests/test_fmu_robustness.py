@@ -17,8 +17,7 @@ fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 from fmpy import simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,  # noqa: E402
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
+from fmpy.fmi2 import FMU2Slave, fmi2LastSuccessfulTime  # noqa: E402
 
 import tire_core.data  # noqa: E402
 from tire_core.errors import ModelError  # noqa: E402
@@ -28,17 +27,8 @@ from tire_core.tire import build_tire  # noqa: E402
 MESH = {"mesh.n_around": 32, "mesh.n_across": 8}
 H = 1e-3
 
-LOG = []
-
-
-def _logger(env, name, status, category, message):
-    LOG.append((int(status), message.decode(errors="replace").replace("%%", "%")))
-
-
-CALLBACKS = fmi2CallbackFunctions()
-CALLBACKS.logger = fmi2CallbackLoggerTYPE(_logger)
-CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+# the FMU logger and its records are tests/test_fmu.py's
+from test_fmu import CALLBACKS, LOG  # noqa: E402
 
 
 def logged(text, status=3):
