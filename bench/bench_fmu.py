@@ -15,8 +15,9 @@
     noise of a 0.1 s step.
 (b) Initialization (fmi2Instantiate -> fmi2ExitInitializationMode) of the default
     mesh pressed 20 mm: cold, in a fresh process with a fresh extraction of the FMU and an
-    empty NUMBA_CACHE_DIR (numba compiles the bundled tire_core's kernels); warm, in a
-    fresh process on the same extraction with that cache now filled; and a second
+    empty kernel cache (SHELLTIRE_CACHE_DIR; numba compiles the bundled tire_core's
+    kernels); warm, in a fresh process on another fresh extraction with that cache now
+    filled (the cache is keyed to the source, not the folder); and a second
     instance in a process that has the kernels loaded already.
 
 Run: ``python bench/bench_fmu.py [--repeat 3] [--no-cold]``
@@ -150,7 +151,7 @@ def interleaved(runners, steps):
 
 def init_in_subprocess(unzipdir, z, cache_dir):
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
-    env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    env["SHELLTIRE_CACHE_DIR"] = str(cache_dir)
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", INIT_SCRIPT, str(unzipdir), repr(z)], capture_output=True, text=True,
                           env=env, timeout=900, cwd=cache_dir, check=False)
@@ -243,9 +244,9 @@ def _bench(a, work):
         cache = work / "numba_cache"
         cache.mkdir()
         cold = init_in_subprocess(fresh, z, cache)
-        warm = init_in_subprocess(fresh, z, cache)
-        for label, res in (("cold: fresh process, fresh extraction, empty NUMBA_CACHE_DIR", cold),
-                           ("warm: fresh process, same extraction, filled NUMBA_CACHE_DIR", warm)):
+        warm = init_in_subprocess(extract(str(fmu), str(work / "fresh2")), z, cache)
+        for label, res in (("cold: fresh process, fresh extraction, empty kernel cache", cold),
+                           ("warm: fresh process, another fresh extraction, filled kernel cache", warm)):
             print(f"    {label}: {res['init']:6.2f} s (solver.init_time {res['solver_init_time']:.2f} s; process "
                   f"{res['wall']:.2f} s; Fz {res['fz']:.1f} N)")
         print(f"    cold - warm = {cold['init'] - warm['init']:.1f} s of numba compilation; the subprocesses ran "

@@ -33,6 +33,9 @@ Several FMUs in one process
     its extraction after each ``simulate_fmu``).  So each instance reads its data from
     its own ``resources`` folder, and an FMU whose bundled code differs from the code
     already imported (another build) is refused at instantiation, naming the files.
+    The compiled kernels outlive the extraction: tire_core caches them keyed to their
+    source, not to the folder (:mod:`tire_core.numba_cache`), so every later run of the
+    same sources, in any process, loads them.
 """
 import copy
 import hashlib
@@ -93,61 +96,6 @@ def _loaded_manifest():
     return found, pkg
 
 
-#: where an FMU's tire_core is kept beyond its extraction (default: the user's cache,
-#: $XDG_CACHE_HOME/shelltire or ~/.cache/shelltire)
-CACHE_ENV = "SHELLTIRE_CACHE_DIR"
-
-
-def _persistent_code():
-    """Run this FMU's tire_core from a folder that outlives the extraction.
-
-    An importer extracts the FMU to a new temporary folder for each run (fmpy's
-    ``simulate_fmu`` does, and deletes it after), and numba caches its compiled kernels
-    next to the sources, keyed by their path: every new process would compile them
-    again, about a minute.  So the bundled tire_core is copied once per build (keyed by
-    the build manifest's hash) to ``<cache>/fmu-<hash>/tire_core`` and imported from
-    there; the compiled kernels are then kept for every later run of the same build.
-    Nothing is done when tire_core is already imported or importable from elsewhere
-    than this FMU, when this is no FMU with a manifest, or when the cache is not
-    writable (the FMU then runs from its extraction).  Returns the folder used, or None.
-    """
-    here = Path(__file__).resolve().parent
-    manifest = here / MANIFEST
-    if "tire_core" in sys.modules or not manifest.is_file() or not (here / "tire_core").is_dir():
-        return None
-    spec = importlib.util.find_spec("tire_core")
-    if spec is not None and spec.submodule_search_locations and \
-            Path(list(spec.submodule_search_locations)[0]).resolve() != here / "tire_core":
-        return None                 # another tire_core comes first on the path: _check_same_build judges it
-    import os
-    import shutil
-    import tempfile
-    root = Path(os.environ.get(CACHE_ENV) or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-                / "shelltire")
-    try:
-        text = manifest.read_bytes()
-        want = {k: v for k, v in json.loads(text).items() if k.startswith("tire_core/")}
-        dest = root / f"fmu-{hashlib.sha256(text).hexdigest()[:16]}"
-        if not (dest / "tire_core").is_dir():
-            root.mkdir(parents=True, exist_ok=True)
-            tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}-", dir=root))
-            shutil.copytree(here / "tire_core", tmp / "tire_core",
-                            ignore=shutil.ignore_patterns("__pycache__", *(f"*{e}" for e in _CACHE_FILES)))
-            try:
-                os.rename(tmp, dest)
-            except OSError:         # another process put it there first
-                shutil.rmtree(tmp, ignore_errors=True)
-        have = {k: v for k, v in build_manifest(dest).items() if k.startswith("tire_core/")}
-        if have != want:
-            return None             # not this build's files: run from the extraction
-    except (OSError, ValueError):
-        return None
-    sys.path.insert(0, str(dest))
-    importlib.invalidate_caches()
-    return dest
-
-
-_PERSISTENT = _persistent_code()
 _LOADED, _LOADED_FROM = _loaded_manifest()
 
 

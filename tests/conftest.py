@@ -15,8 +15,8 @@ from tire_core.director import nodal_bases, update_directors
 def _serialise_numba_compiles():
     """Hold an exclusive file lock per cached kernel while this process compiles it.
 
-    The suite runs in several processes (``-n auto``), all caching the kernels in
-    ``tire_core/__pycache__`` (``cache=True``).  numba writes each cache file atomically,
+    The suite runs in several processes (``-n auto``), all caching the kernels in one
+    folder (``cache=True``, tire_core/numba_cache.py).  numba writes each cache file atomically,
     but a kernel's index is read, extended and written back: two processes saving two
     signatures of one kernel at once can leave an index entry that names the other
     signature's object code (numba/numba#4807).  And two processes that both need a kernel
@@ -152,11 +152,9 @@ def c_host(tmp_path_factory):
 # -- parallel runs (pytest-xdist): heaviest first, module fixtures computed once --------------
 # Seconds per test (any parameters), about those of a serial run with warm numba caches;
 # only the order depends on them, so a stale or missing entry costs time, never a result.
-# The host module counts more than its wall time: its two host processes compile the
-# bundled kernels cold (tests/test_fmu_hosts.py) and should do so while the other worker
-# is busy, not at the end.
 _COST = {
-    "test_fmu_hosts.py::test_c_host_runs_the_real_fmu_bit_identically_to_fmpy": 200.0,
+    "test_fmu_hosts.py::test_c_host_runs_the_real_fmu_bit_identically_to_fmpy": 20.0,
+    "test_numba_cache.py::test_a_copy_elsewhere_in_a_new_process_loads_the_kernels_compiled_before": 15.0,
     "test_tire.py::test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat": 32.0,
     "test_dynamics.py::test_free_flight_with_inflation_pressure_conserves_energy_and_momenta": 23.0,
     "test_dynamics.py::test_free_flight_conserves_energy_and_momenta": 22.0,

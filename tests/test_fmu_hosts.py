@@ -11,16 +11,15 @@ the same numba kernels, and libcosim's 1 ms step (10**6 ns / 1e9) is the same do
 as 1e-3; the FMU integrates from its own time, so a last-bit difference in the
 communication time libcosim passes would not matter either.
 
-The C host starts a fresh interpreter, which compiles the numba kernels of the bundled
-tire_core cold (~20 s on one core) into an empty NUMBA_CACHE_DIR; the fmpy reference is
-computed meanwhile.  The FMU keeps its tire_core in a code cache per build
-(SHELLTIRE_CACHE_DIR), so libcosim, started after it with the same caches, and a second
-C host find the kernels compiled: the module takes about the time of one cold compile.
+The host processes share this process's kernel cache (tire_core.numba_cache keys it to
+the source, and the FMU bundles the same sources): the fmpy reference is computed
+first, compiling what the suite has not compiled yet, and the hosts then load the
+kernels instead of compiling them again beside the suite.  That a copy of tire_core
+elsewhere, or a new process, finds them is tested in tests/test_numba_cache.py.
 """
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import math
@@ -110,25 +109,15 @@ def _site_packages():
     return paths + ([purelib] if purelib not in paths else [])
 
 
-def _child_env(cache_dir):
+def _child_env():
     """Environment of a host process: the venv's packages but not the source tree (the
-    FMU must bring its own tire_core and slave), an empty numba cache of its own, and
-    the FMU's code cache (SHELLTIRE_CACHE_DIR, where the FMU keeps its tire_core beyond
-    the extraction) in the test's folder, not the user's."""
+    FMU must bring its own tire_core and slave), and this process's kernel cache."""
+    from tire_core.numba_cache import CACHE_ENV, cache_root
     env = {k: v for k, v in os.environ.items()
-           if k not in ("LD_PRELOAD", "PYTHONHOME", "SHELLTIRE_LIBPYTHON", "PYTHONPATH", "NUMBA_CACHE_DIR",
-                        "SHELLTIRE_CACHE_DIR")}
+           if k not in ("LD_PRELOAD", "PYTHONHOME", "SHELLTIRE_LIBPYTHON", "PYTHONPATH", "NUMBA_CACHE_DIR")}
     env["PYTHONPATH"] = os.pathsep.join(_site_packages())
-    env["NUMBA_CACHE_DIR"] = str(cache_dir)
-    env["SHELLTIRE_CACHE_DIR"] = str(Path(cache_dir).parent / "code")
+    env[CACHE_ENV] = str(cache_root())
     return env
-
-
-def numba_cache_subdir(cache_dir, package_dir):
-    """Where numba (UserProvidedCacheLocator) caches the kernels of ``package_dir``:
-    ``<dir name>_<sha1 of its absolute path>``."""
-    package_dir = os.path.abspath(package_dir)
-    return Path(cache_dir) / f"{os.path.basename(package_dir)}_{hashlib.sha1(package_dir.encode()).hexdigest()}"
 
 
 LIBCOSIM_SCRIPT = r"""
@@ -169,31 +158,27 @@ print("RESULT " + json.dumps({"rows": rows, "wall": wall, "tire_core": core}))
 
 @pytest.fixture(scope="module")
 def hosts(fmu_file, md, vr, unzipdir, case, c_host, tmp_path_factory):
-    """The host processes: the C host at once, libcosim once the C host is done, with
-    the same code and numba caches (the C host compiles cold, libcosim then finds the
-    kernels: a second cold compile beside the suite's would only compete for the
-    cores); each test waits for its own."""
+    """The host processes, started one after the other when a test asks for them
+    (:func:`finish`): the C host, then libcosim."""
     work = tmp_path_factory.mktemp("hosts")
     procs = {}
     # C host: 1 instance; mesh as Integer sets; the pose per step from a file
     sets = [f"i{vr[k]}={v}" for k, v in MESH.items()] + [f"{vr[k]}={v!r}" for k, v in case["init"].items()]
     step_file = work / "steps.txt"
     step_file.write_text("".join(",".join(f"{vr[k]}={v!r}" for k, v in s.items()) + "\n" for s in case["steps"]))
-    c_cache = work / "numba_c_host"
     cmd = [str(c_host), str(unzipdir / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"),
            (unzipdir / "resources").as_uri(), md.guid, str(N_STEPS), repr(H), ",".join(sets),
            ",".join(str(vr[o]) for o in OUTPUTS), "1", str(step_file)]
-    procs["c_host"] = _Host(cmd, _child_env(c_cache), c_cache)
-    procs["c_host"].cmd = cmd
+    procs["c_host"] = lambda: _Host(cmd, _child_env())
     if _has_libcosimpy():
         args = [json.dumps({str(vr[k]): v for k, v in MESH.items()}),
                 json.dumps({str(vr[k]): v for k, v in case["init"].items()}),
                 json.dumps([{str(vr[k]): v for k, v in s.items()} for s in case["steps"]]),
                 json.dumps([vr[o] for o in OUTPUTS])]
-        env = _child_env(c_cache)
+        env = _child_env()
         env.pop("PYTHONPATH")   # a Python host: the venv's own interpreter
         cmd_lc = [sys.executable, "-c", LIBCOSIM_SCRIPT, str(fmu_file), str(round(H * 1e9)), *args]
-        procs["libcosim"] = lambda: _Host(cmd_lc, env, c_cache, cwd=work)
+        procs["libcosim"] = lambda: _Host(cmd_lc, env, cwd=work)
     yield procs
     for h in procs.values():
         if isinstance(h, _Host):
@@ -203,8 +188,7 @@ def hosts(fmu_file, md, vr, unzipdir, case, c_host, tmp_path_factory):
 class _Host:
     """A host subprocess and a thread that collects its output and when it ended."""
 
-    def __init__(self, cmd, env, cache, cwd=None):
-        self.cache = cache
+    def __init__(self, cmd, env, cwd=None):
         self.started = time.perf_counter()
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                                      cwd=cwd)
@@ -231,22 +215,24 @@ def _has_libcosimpy():
 
 
 def finish(procs, name):
-    """(return code, stdout, stderr, wall time [s], numba cache dir) of a host; a host
-    still to start (libcosim) is started after the C host has finished."""
-    if not isinstance(procs[name], _Host):
+    """(return code, stdout, stderr, wall time [s]) of a host, started now if it has not
+    been (libcosim after the C host)."""
+    if name == "libcosim" and not isinstance(procs["c_host"], _Host):
         finish(procs, "c_host")
+    if not isinstance(procs[name], _Host):
         procs[name] = procs[name]()
     h = procs[name]
     h.thread.join(max(1.0, TIMEOUT - (time.perf_counter() - h.started)))
     if h.result is None:
         h.stop()
         pytest.fail(f"{name} did not finish in {TIMEOUT} s")
-    return (*h.result, h.cache)
+    return h.result
 
 
 @pytest.fixture(scope="module")
 def reference(hosts, md, unzipdir, vr, case):
-    """fmpy in this process, computed while the hosts compile (it asks for ``hosts`` first)."""
+    """fmpy in this process, computed before any host starts: it compiles whatever
+    kernels the suite has not, and the hosts load them."""
     return fmpy_run(md, unzipdir, vr, case)
 
 
@@ -271,7 +257,7 @@ def _compared(rows):
 # tests
 
 def test_c_host_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, case, unzipdir, capsys):
-    rc, out, err, wall, cache = finish(hosts, "c_host")
+    rc, out, err, wall = finish(hosts, "c_host")
     assert rc == 0, err[-3000:]
     rows = list(csv.reader(io.StringIO(out)))
     assert rows[0][0] == "time" and len(rows) == N_STEPS + 1, out
@@ -279,24 +265,17 @@ def test_c_host_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, case
     assert [g[0] for g in got] == pytest.approx([(k + 1) * H for k in range(N_STEPS)], abs=1e-12)
     got = [g[1:] for g in got]
     _check_reference_is_the_case(reference, case)
-    # the host compiled the FMU's own copy of tire_core, kept beyond the extraction in the
-    # code cache (fmu/shelltire_slave.py, _persistent_code), and its kernels are cached
-    # under that path
-    kept = sorted((Path(cache).parent / "code").glob("fmu-*/tire_core"))
-    assert len(kept) == 1, kept
-    bundled = numba_cache_subdir(cache, kept[0])
-    assert bundled.is_dir() and any(bundled.glob("*.nbi")), sorted(p.name for p in Path(cache).iterdir())
     assert _compared(got) == _compared(reference)    # bit-identical
     init = got[0][OUTPUTS.index("solver.init_time")]
     with capsys.disabled():
-        print(f"\n  C host: cold init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
+        print(f"\n  C host: init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
               f"Fz {got[-1][1]:.6f} N, Fx {got[-1][0]:.6f} N after {N_STEPS} steps = fmpy bit for bit")
 
 
 def test_libcosimpy_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, case, capsys):
     if "libcosim" not in hosts:
         pytest.skip("libcosimpy is not installed")
-    rc, out, err, wall, _ = finish(hosts, "libcosim")
+    rc, out, err, wall = finish(hosts, "libcosim")
     assert rc == 0, err[-3000:]
     assert "error" not in err.lower(), err[-3000:]
     lines = [ln for ln in out.splitlines() if ln.startswith("RESULT ")]
@@ -306,29 +285,9 @@ def test_libcosimpy_runs_the_real_fmu_bit_identically_to_fmpy(hosts, reference, 
     assert len(got) == N_STEPS
     _check_reference_is_the_case(reference, case)
     # libcosim unpacks the FMU itself; the slave ran on that copy's tire_core
-    # the FMU's own tire_core: from its resources, or kept from them in the code cache
-    assert ("resources" in res["tire_core"] or "/code/fmu-" in res["tire_core"]) \
-        and str(ROOT) not in res["tire_core"], res["tire_core"]
+    assert "resources" in res["tire_core"] and str(ROOT) not in res["tire_core"], res["tire_core"]
     assert _compared(got) == _compared(reference)    # bit-identical
     init = got[0][OUTPUTS.index("solver.init_time")]
     with capsys.disabled():
         print(f"\n  libcosim: init {init:.1f} s (solver.init_time), process {wall:.1f} s; "
               f"Fz {got[-1][1]:.6f} N = fmpy bit for bit")
-
-
-def test_a_second_process_reuses_the_kernels_the_first_compiled(hosts):
-    """The C host again, in a new process with the same caches: the FMU finds its
-    tire_core kept from the first run (the code cache survives the extraction it came
-    from) and numba's kernels compiled for it, so its initialization takes a fraction
-    of the cold one (issue 13: every new process compiled anew, 49-117 s)."""
-    rc, out, err, wall, cache = finish(hosts, "c_host")
-    assert rc == 0, err[-3000:]
-    cold = float(list(csv.reader(io.StringIO(out)))[1][1 + OUTPUTS.index("solver.init_time")])
-    again = _Host(hosts["c_host"].cmd, _child_env(cache), cache)
-    again.thread.join(TIMEOUT)
-    assert again.result is not None, "the second C host did not finish"
-    rc2, out2, err2, wall2 = again.result
-    assert rc2 == 0, err2[-3000:]
-    warm = float(list(csv.reader(io.StringIO(out2)))[1][1 + OUTPUTS.index("solver.init_time")])
-    assert warm < 0.5 * cold, f"initialization {warm:.1f} s in the second process, {cold:.1f} s in the first"
-

@@ -3,9 +3,13 @@
 The solver stands alone: build a :class:`ShellModel` from any quad mesh, add
 :class:`Constraints` and :class:`Loads`, and call :func:`solve_static`.
 """
-from .errors import ConvergenceError, MaterialError, ModelError, ShellError
-from .material import Isotropic, Orthotropic
-from .model import Section, ShellModel
+from . import numba_cache
+
+numba_cache.install()           # before any kernel is compiled: the cache keyed to the source
+
+from .errors import ConvergenceError, MaterialError, ModelError, ShellError  # noqa: E402
+from .material import Isotropic, Orthotropic  # noqa: E402
+from .model import Section, ShellModel  # noqa: E402
 
 __all__ = ["ShellModel", "Section", "Isotropic", "Orthotropic",
            "ShellError", "MaterialError", "ModelError", "ConvergenceError"]
