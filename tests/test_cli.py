@@ -4,7 +4,7 @@ import os
 
 import numpy as np
 
-from tire_core import demo, press
+from tire_core.cli import demo, press
 
 
 def test_press_cli_writes_curves_patches_and_vtk(tmp_path):
@@ -32,7 +32,7 @@ def test_demo_cli_writes_the_sze_benchmarks(tmp_path):
 
 
 def test_cleat_cli_writes_histories_and_plot(tmp_path):
-    from tire_core import cleat
+    from tire_core.cli import cleat
     out = tmp_path / "cleat"
     assert cleat.main(["--around", "24", "--across", "6", "--speed", "20", "--distance", "0.01",
                        "--dt", "2e-4", "--out", str(out)]) == 0

@@ -16,7 +16,7 @@ from tire_core.static import solve_static
 
 # Sze et al. (2004), table for the cantilever under end shear: P/Pmax, -U_tip, W_tip
 # (kept once, with the demo that plots it)
-from tire_core.demo import SZE_END_SHEAR  # noqa: E402
+from tire_core.cli.demo import SZE_END_SHEAR  # noqa: E402
 
 
 def _strip(L, n):

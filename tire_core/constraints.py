@@ -5,7 +5,7 @@ directors held in a symmetry plane.
 >>> from tire_core.constraints import Constraints
 >>> c = Constraints(4)
 >>> c.fix([0, 1], "xyz").clamp_director([0, 1]).prescribe(3, "z", -0.01)
-Constraints(4 nodes: 8 fixed, 1 prescribed, 2 clamped, 0 in symmetry planes)
+Constraints(4 nodes: 6 fixed, 1 prescribed, 2 clamped, 0 in symmetry planes)
 """
 import numpy as np
 

@@ -1,6 +1,6 @@
 """Command line for the paper's static experiments on the default (or any) tire.
 
-``python -m tire_core.press --out results/press`` runs
+``python -m tire_core.cli.press --out results/press`` runs
 
 * the press-down at 2.5 bar onto flat ground and onto the 10 x 20 mm cleat, 35 mm of rim
   travel from first contact (paper Fig. 4-5): ``force_deflection.csv`` and ``.png``;
@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
-from .contact import Contact
-from .experiments import DEFAULT_CONTACT_POINTS, DEFAULT_PENALTY, inflate, press
-from .tire import build_tire
+from ..contact import Contact
+from ..experiments import DEFAULT_CONTACT_POINTS, DEFAULT_PENALTY, inflate, press
+from ..tire import build_tire
 
 
 def _bar(total, desc):
@@ -56,7 +56,7 @@ def run_press(tire, pressure, road, deflection, steps, penalty, points):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m tire_core.press", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m tire_core.cli.press", description=__doc__.splitlines()[0])
     ap.add_argument("--tire", default=None, help="tire definition TOML (default: the bundled 225/45 R17)")
     ap.add_argument("--size", default=None, help="size string overriding the file's, e.g. '205/55 R16'")
     ap.add_argument("--around", type=int, default=96, help="elements around (default 96)")

@@ -1,6 +1,6 @@
 """Standalone static demo: the two Sze et al. (2004) cantilever benchmarks.
 
-``python -m tire_core.demo --out results`` writes, into the output folder,
+``python -m tire_core.cli.demo --out results`` writes, into the output folder,
 
 * ``end_shear.csv`` and ``end_shear.png``: load factor, tip displacements, against the
   published table;
@@ -16,11 +16,11 @@ import sys
 
 import numpy as np
 
-from . import Isotropic, Section, ShellModel
-from .constraints import Constraints
-from .loads import Loads
-from .meshes import rectangle
-from .static import require_converged, solve_static
+from .. import Isotropic, Section, ShellModel
+from ..constraints import Constraints
+from ..loads import Loads
+from ..meshes import rectangle
+from ..static import require_converged, solve_static
 
 # Sze, Liu & Lo (2004), Finite Elements in Analysis and Design 40, 1551-1569, table of
 # section 3.1: P/Pmax, -U_tip, W_tip
@@ -74,7 +74,7 @@ def _write_csv(path, header, rows):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m tire_core.demo", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m tire_core.cli.demo", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results", help="output folder (default: results)")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)

@@ -1,6 +1,6 @@
 """The fixed-axle cleat test, the standard lab test, from the command line.
 
-``python -m tire_core.cleat --out results/cleat`` rolls the default tire (2.5 bar, axle
+``python -m tire_core.cli.cleat --out results/cleat`` rolls the default tire (2.5 bar, axle
 held 20 mm below first contact) at constant speed and spinning at the rolling speed over
 the 10 x 20 mm cleat, at 20 and 40 km/h, and writes for each speed a CSV of the rim force
 and moment time histories, and one PNG of Fx and Fz against the distance travelled.
@@ -12,9 +12,9 @@ import sys
 
 import numpy as np
 
-from .rolling import (DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FRICTION, cleat_setup,
+from ..rolling import (DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FRICTION, cleat_setup,
                       free_rolling_slip, run)
-from .tire import build_tire
+from ..tire import build_tire
 
 
 def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=0.02, pressure=2.5e5,
@@ -39,7 +39,7 @@ def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m tire_core.cleat", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m tire_core.cli.cleat", description=__doc__.splitlines()[0])
     ap.add_argument("--speed", type=float, nargs="+", default=[20.0, 40.0], help="speeds [km/h] (default 20 40)")
     ap.add_argument("--tire", default=None, help="tire definition TOML (default: bundled 225/45 R17)")
     ap.add_argument("--around", type=int, default=96)
