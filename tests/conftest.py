@@ -154,6 +154,7 @@ def c_host(tmp_path_factory):
 # only the order depends on them, so a stale or missing entry costs time, never a result.
 _COST = {
     "test_fmu_hosts.py::test_c_host_runs_the_real_fmu_bit_identically_to_fmpy": 20.0,
+    "test_readme.py::test_a_readme_example_runs": 5.0,
     "test_numba_cache.py::test_a_copy_elsewhere_in_a_new_process_loads_the_kernels_compiled_before": 15.0,
     "test_tire.py::test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat": 32.0,
     "test_dynamics.py::test_free_flight_with_inflation_pressure_conserves_energy_and_momenta": 23.0,
