@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from tire_core.settings import VERTICAL_STIFFNESS_GUESS
 
 from .vehicle import OM, VX, X, ZS, ZU, rim_pose, mean_rim_velocity  # noqa: F401 (re-exported)
 
@@ -123,7 +124,9 @@ class Master:
         in the air, the tread that far above the road (height ``ground`` under the
         wheel).  The spin starts at free rolling, ``v / (R0 - d/3)``, with the unloaded
         radius R0 from a first initialization of the tire in the air (then reset) and
-        the static deflection d estimated with 250 N/mm (or ``omega`` if given).
+        the static deflection d estimated with the stiffness guess of
+        :data:`tire_core.settings.VERTICAL_STIFFNESS_GUESS`, 250 N/mm (or ``omega`` if
+        given).
         """
         v = self.vehicle.prescribed_speed(t0) if speed is None else speed
         v = 0.0 if (v is None or drop_height is not None) else float(v)
@@ -133,7 +136,7 @@ class Master:
         R0 = probe["unloaded_radius"]
         self.tire.reset()
         W = self.vehicle.weight
-        w = v / (R0 - W / 2.5e5 / 3.0) if omega is None else float(omega)
+        w = v / (R0 - W / VERTICAL_STIFFNESS_GUESS / 3.0) if omega is None else float(omega)
         if drop_height is None:
             out = self.tire.initialize([x0, 0.0, ground + R0], q, [v, 0, 0], [0, w, 0], t0=t0, vertical_load=W)
             z = out["rim_height"]

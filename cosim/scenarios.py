@@ -18,17 +18,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tire_core.settings import COSIM_MESH, ContactSettings
 
 from .master import Master
 from .roads import ISO8608_GD, iso8608_profile, write_profile
 from .tires import DirectTire, FmuTire
 from .vehicle import QuarterCar
 
-#: default tire mesh of the scenarios: 48 elements around, 10 across (about 2600
-#: unknowns); the in-element contact points (4 per edge, 11 mm apart) resolve the 20 mm
-#: cleat that the 43 mm elements alone would not (DESIGN.md point 5)
-DEFAULT_MESH = (48, 10)
-DEFAULT_CONTACT_POINTS = 4
+#: default tire mesh of the scenarios, the FMU's: 48 elements around, 10 across
+#: (:data:`tire_core.settings.COSIM_MESH`, which says why)
+DEFAULT_MESH = (COSIM_MESH.n_around, COSIM_MESH.n_across)
+#: contact points per element edge (:class:`tire_core.settings.ContactSettings`)
+DEFAULT_CONTACT_POINTS = ContactSettings().points_per_edge
 DEFAULT_FMU = Path("dist") / "ShellTire.fmu"
 
 

@@ -27,8 +27,10 @@ alloy wheel with a 300 mm disc; the tire's 0.8 kg m^2 is in the tire model).
 from dataclasses import dataclass, replace
 
 import numpy as np
+from tire_core.settings import STANDARD_GRAVITY
 
-GRAVITY = 9.80665
+#: standard gravity [m/s^2] (:data:`tire_core.settings.STANDARD_GRAVITY`, ISO 80000-3)
+GRAVITY = STANDARD_GRAVITY
 
 #: state layout
 ZS, VS, ZU, VU, X, VX, TH, OM = range(8)

@@ -1,0 +1,286 @@
+"""Settings of a tire on its rim, with their defaults, units and sources in one place.
+
+Each setting is a field of a frozen dataclass whose metadata gives its unit, what values
+are valid and where its default comes from; :func:`describe` lists them all.  A value
+that is not valid is refused when the object is made (:class:`~tire_core.errors.ModelError`
+naming the setting, the value and what is valid)::
+
+    >>> from tire_core.settings import Settings, ContactSettings
+    >>> s = Settings(contact=ContactSettings(points_per_edge=3))
+    >>> s.contact.points_per_edge, s.contact.friction.model
+    (3, 'brush')
+    >>> ContactSettings(penalty=-1.0)
+    Traceback (most recent call last):
+    ...
+    tire_core.errors.ModelError: contact penalty = -1.0 must be finite and > 0 [N/m^3] (setting contact.penalty)
+
+The groups:
+
+* :class:`FrictionSettings` -- the friction law of the contact points;
+* :class:`ContactSettings` -- the penalty contact with the road (and its friction);
+* :class:`PressureSettings` -- the inflation pressure (one cavity semantics, stated there);
+* :class:`SolverSettings` -- the time stepping: step, Newton tolerance and limits, the
+  plausibility limits of the rim inputs and how they are extrapolated;
+* :class:`Settings` -- all of them, with the shell's damping and gravity: what
+  :class:`~tire_core.tire_on_rim.TireOnRim` is made from;
+* :class:`MeshSettings` -- the resolution of the revolved mesh (:data:`TIRE_CORE_MESH`
+  for the standalone solver, :data:`COSIM_MESH` for the FMU and the co-simulation).
+
+:meth:`Settings.from_fmu` and :meth:`Settings.fmu_values` translate from and to the FMU's
+parameter names (:data:`FMU_NAMES`).
+"""
+import math
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+
+from .errors import ModelError
+
+#: standard gravity [m/s^2] (ISO 80000-3)
+STANDARD_GRAVITY = 9.80665
+#: a guess of the tire's static vertical stiffness [N/m], 250 N/mm: the default tire at
+#: 2.5 bar (tests/test_tire.py).  Only a start: the secant iteration of an
+#: initialization at a vertical load starts from it, and the co-simulation master
+#: estimates the static deflection from it for the initial spin
+VERTICAL_STIFFNESS_GUESS = 2.5e5
+
+
+def _setting(default, unit, valid, source, label):
+    """A dataclass field with its unit, validity, source and a label for messages as
+    metadata.  ``valid``: ``"> 0"``, ``">= 0"``, ``"int >= n"`` or a tuple of the
+    allowed strings."""
+    return field(default=default, metadata={"unit": unit, "valid": valid, "source": source, "label": label})
+
+
+def _group(cls):
+    return field(default_factory=cls, metadata={"group": True})
+
+
+def _check(prefix, obj):
+    """Validate every field of a settings object against its metadata; ints and floats
+    are stored as such (1 -> 1.0 for a float setting)."""
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        name = f"{prefix}.{f.name}" if prefix else f.name
+        if f.metadata.get("group"):
+            if not isinstance(v, f.default_factory):
+                raise ModelError(f"{name} must be a {f.default_factory.__name__}, got {type(v).__name__}")
+            continue
+        valid, unit, label = f.metadata["valid"], f.metadata["unit"], f.metadata["label"]
+        if isinstance(valid, tuple):
+            if v not in valid:
+                raise ModelError(f"{label} {v!r} is not one of {', '.join(valid)} (setting {name})")
+            continue
+        number = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if valid.startswith("int"):
+            lo = int(valid.split(">=")[1])
+            if not number or v != int(v) or v < lo:
+                raise ModelError(f"{label} = {v!r} must be an integer >= {lo} (setting {name})")
+            object.__setattr__(obj, f.name, int(v))
+            continue
+        if not (number and (v > 0 if valid == "> 0" else v >= 0)):
+            raise ModelError(f"{label} = {v!r} must be finite and {valid} [{unit}] (setting {name})")
+        object.__setattr__(obj, f.name, float(v))
+
+
+@dataclass(frozen=True)
+class FrictionSettings:
+    """Friction between the tread and the road (:class:`tire_core.contact.Contact`).
+
+    Friction acts in dynamics only; static press-downs are frictionless."""
+    coefficient: float = _setting(1.0, "-", ">= 0",
+                                  "dry asphalt, Pacejka 2012 ch. 1: peak coefficients 0.8-1.2", "friction coefficient")
+    model: str = _setting("brush", "-", ("brush", "viscous"),
+                          "README 'Friction: the brush law': the brush law refactorizes 4x less often than "
+                          "the viscous one and its slip stiffness does not grow with speed", "friction model")
+    tread_stiffness: float = _setting(1.0e8, "N/m^3", "> 0",
+                                      "brush law: tread rubber's shear modulus (about 1 MPa) over its depth "
+                                      "(about 10 mm)", "tread stiffness")
+    v_reg: float = _setting(0.05, "m/s", "> 0",
+                            "viscous law: below it friction is viscous; at 20 km/h the slip stiffness is then "
+                            "110 F_z", "regularisation velocity v_reg")
+
+    def __post_init__(self):
+        _check("contact.friction", self)
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """Penalty contact of the outer surface with the road (paper eq. 15-19)."""
+    points_per_edge: int = _setting(4, "-", "int >= 2",
+                                    "in-element points (DESIGN.md point 5): on 96 x 20, 3 per edge (10.5 mm "
+                                    "apart) put a -1000 N excursion into the 20 km/h cleat's Fx that 4 (7 mm) "
+                                    "and the 128 x 26 mesh do not show; 2 = the paper's nodal rule", "contact points per edge")
+    penalty: float = _setting(2.0e9, "N/m^3", "> 0",
+                              "keeps the penetration below about 1 mm at the rated load of the default tire "
+                              "(tests/test_tire.py); footprint pressures 0.2-0.4 MPa mean, 1 MPa peak", "contact penalty")
+    friction: FrictionSettings = _group(FrictionSettings)
+
+    def __post_init__(self):
+        _check("contact", self)
+
+
+@dataclass(frozen=True)
+class PressureSettings:
+    """Inflation pressure: a constant gauge pressure on a closed cavity.
+
+    The one cavity semantics of tire_core: the rim band (:meth:`tire_core.tire.Tire.rim_band`)
+    closes the cavity between the beads, and the air presses on it as on the shell, at
+    the same constant gauge pressure, in the static inflation, in the static press-down
+    and in the dynamics.  The air's force on the rim band goes to the bead nodes, and
+    so into the rim force, as the rim passes it on; the load is conservative with the
+    potential ``-p V`` (V the cavity volume), which the time integrator keeps exactly.
+    In statics the band's nodes are the held beads, so the band changes the bead
+    reactions only, by forces with no resultant and no moment about the axle; the
+    equilibrium of the shell is that of an open cavity.  The pressure does not follow a
+    gas law: a press-down changes the volume by well under 1 %, and the pressure of an
+    isothermal gas by about as much.
+    """
+    inflation: float = _setting(2.5e5, "Pa", ">= 0", "passenger-car cold inflation, 2.5 bar gauge", "inflation pressure")
+    inflation_steps: int = _setting(4, "-", "int >= 1",
+                                    "load steps of the static inflation 0 -> p; the solver halves as needed", "inflation load steps")
+
+    def __post_init__(self):
+        _check("pressure", self)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """The time stepping of a tire on a moving rim."""
+    dt: float = _setting(1e-4, "s", "> 0",
+                         "resolves the belt modes up to about 500 Hz with 20 steps per period and a 20 mm cleat "
+                         "at 40 km/h with 18 steps; README table 'Time step, mesh and cost'", "internal step dt")
+    rtol: float = _setting(1e-3, "-", "> 0",
+                           "Newton tolerance relative to the force scale (about 6.6 kN at 2.5 bar): in the 20 km/h "
+                           "cleat run it moves Fx and Fz by 0.08 % and 0.07 % of their range against 1e-6, under "
+                           "half the time-step error, in 1.5 instead of 5.8 iterations per step "
+                           "(bench/study_cleat.py)", "Newton tolerance rtol")
+    max_iterations: int = _setting(20, "-", "int >= 1", "Newton iterations allowed per internal step", "max_iterations")
+    max_halvings: int = _setting(4, "-", "int >= 0",
+                                 "halvings of a failing internal step before the communication step is refused", "max_halvings")
+    max_rim_acceleration: float = _setting(
+        1.0e3, "m/s^2", "> 0",
+        "about 100 g: a hub sees some 10 g over a cleat or a pothole; a mismatch d of the inputs over a step h "
+        "needs 2 d / h^2, a zero-order hold of a rim accelerating at a leaves a h^2 / 2", "max_rim_acceleration")
+    max_rim_angular_acceleration: float = _setting(
+        1.0e5, "rad/s^2", "> 0",
+        "braking from 100 km/h to lock in 50 ms takes some 2e3; over a cleat the quarter car's wheel swings at "
+        "1e3-1e4 with the tire's wind-up mode; spin inputs left at zero at 100 km/h jump by 1.8e5", "max_rim_angular_acceleration")
+    rim_extrapolation: str = _setting(
+        "second", "-", ("second", "end"),
+        "tire_core.rim.RimMotion: second = the inputs are the rim's state at the step's start, extrapolated to "
+        "second order; end = its state at the step's end (a Gauss-Seidel master's)", "rim extrapolation")
+
+    def __post_init__(self):
+        _check("solver", self)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything a :class:`~tire_core.tire_on_rim.TireOnRim` is made from, but the tire
+    and the road."""
+    pressure: PressureSettings = _group(PressureSettings)
+    contact: ContactSettings = _group(ContactSettings)
+    solver: SolverSettings = _group(SolverSettings)
+    damping: float = _setting(1.5e-4, "s", ">= 0",
+                              "Kelvin-Voigt damping time: rubber loss factors 0.1-0.2; beta omega / 2 = 0.05 at "
+                              "100 Hz, the first belt modes, so the ringing after a cleat decays in a few periods", "damping time")
+    gravity: float = _setting(STANDARD_GRAVITY, "m/s^2", ">= 0",
+                              "on the tire's own mass along -Z, ISO 80000-3 standard gravity; 0 switches it off", "gravity")
+
+    def __post_init__(self):
+        _check("", self)
+
+    def with_(self, **changes):
+        """A copy with settings changed by dotted name, e.g.
+        ``s.with_(**{"contact.friction.coefficient": 0.8, "gravity": 0.0})``."""
+        return _replace_dotted(self, changes)
+
+    # -- the FMU's names ------------------------------------------------------------------
+    @classmethod
+    def from_fmu(cls, parameters):
+        """Settings from FMU parameters by name (:data:`FMU_NAMES`); names that are not
+        settings (mesh, road, tire, init) are ignored, missing ones take the defaults."""
+        return cls().with_(**{FMU_NAMES[k]: v for k, v in parameters.items() if k in FMU_NAMES})
+
+    def fmu_values(self):
+        """``{FMU parameter name: value}`` of these settings."""
+        return {k: _get_dotted(self, path) for k, path in FMU_NAMES.items()}
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    """Resolution of the revolved tire mesh (:class:`tire_core.tire.Tire`)."""
+    n_around: int = _setting(96, "-", "int >= 8",
+                             "tire_core default: Fz within 2.5 % of 128 x 26 on the cleat at 123 times real time "
+                             "(README table 'Time step, mesh and cost'; elements 21 mm long around)", "n_around")
+    n_across: int = _setting(20, "-", "int >= 2", "elements across the section, bead to bead", "n_across")
+
+    def __post_init__(self):
+        _check("mesh", self)
+
+
+#: the standalone solver's mesh (tire_core.tire.build_tire, the CLIs)
+TIRE_CORE_MESH = MeshSettings(96, 20)
+#: the FMU's and the co-simulation's mesh: about 2600 unknowns at 38 times real time; the
+#: in-element contact points (4 per edge, 11 mm apart) resolve the 20 mm cleat that the
+#: 43 mm elements alone would not, Fz within 16 % of 128 x 26 (README table)
+COSIM_MESH = MeshSettings(48, 10)
+
+#: FMU parameter name -> dotted setting name
+FMU_NAMES = {
+    "inflation_pressure": "pressure.inflation",
+    "friction": "contact.friction.coefficient",
+    "contact.friction_model": "contact.friction.model",
+    "contact.tread_stiffness": "contact.friction.tread_stiffness",
+    "contact.penalty": "contact.penalty",
+    "contact.points_per_edge": "contact.points_per_edge",
+    "damping": "damping",
+    "solver.dt": "solver.dt",
+    "solver.rtol": "solver.rtol",
+    "solver.max_iterations": "solver.max_iterations",
+    "solver.max_halvings": "solver.max_halvings",
+    "solver.max_rim_acceleration": "solver.max_rim_acceleration",
+    "solver.max_rim_angular_acceleration": "solver.max_rim_angular_acceleration",
+    "rim.extrapolation": "solver.rim_extrapolation",
+    "gravity": "gravity",
+}
+
+
+def _get_dotted(obj, path):
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _replace_dotted(obj, changes, prefix=""):
+    own, nested = {}, {}
+    names = {f.name: f for f in fields(obj)}
+    for key, v in changes.items():
+        head, _, rest = key.partition(".")
+        if head not in names or (rest and not names[head].metadata.get("group")):
+            raise ModelError(f"there is no setting {prefix + key!r}; {type(obj).__name__} has "
+                             f"{', '.join(sorted(names))}")
+        if rest:
+            nested.setdefault(head, {})[rest] = v
+        else:
+            own[head] = v
+    for head, sub in nested.items():
+        own[head] = _replace_dotted(own.get(head, getattr(obj, head)), sub, f"{prefix}{head}.")
+    return replace(obj, **own)
+
+
+def describe(obj=None, prefix=""):
+    """Rows ``(name, default, unit, valid, source)`` of every setting of ``obj``
+    (default: ``Settings()`` and the mesh), for documentation and for tables."""
+    if obj is None:
+        return describe(Settings()) + describe(TIRE_CORE_MESH, "mesh")
+    rows = []
+    for f in fields(obj):
+        name = f"{prefix}.{f.name}" if prefix else f.name
+        v = getattr(obj, f.name)
+        if is_dataclass(v):
+            rows += describe(v, name)
+        else:
+            valid = f.metadata["valid"]
+            rows.append((name, v, f.metadata["unit"], " or ".join(valid) if isinstance(valid, tuple) else valid,
+                         f.metadata["source"]))
+    return rows
