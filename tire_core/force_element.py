@@ -32,138 +32,97 @@ import json
 
 import numpy as np
 
-from .contact import DEFAULT_TREAD_STIFFNESS, Contact
-from .director import nodal_bases
-from .dynamics import DynamicState, MidpointIntegrator, advance
 from .errors import ConvergenceError, ModelError
-from .experiments import DEFAULT_PENALTY, inflate
-from .loads import Loads
-from .mass import MassMatrix
-from .pressure import Pressure
-from .rim import RimMotion, rim_load
-from .road import Flat, make_road
-from .rolling import DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FRICTION, DEFAULT_RTOL
 from .rotation import quat_to_matrix
-from .constraints import Constraints
-from .static import State, solve_static
+from .settings import (STANDARD_GRAVITY, VERTICAL_STIFFNESS_GUESS, Settings,  # noqa: F401 (re-exported)
+                       SolverSettings)
+from .static import State
+from .director import nodal_bases
 from .state_io import ForceElementState, state_from_bytes, state_to_bytes  # noqa: F401 (re-exported)
+from .tire_on_rim import TireOnRim
 
-#: standard gravity [m/s^2] (ISO 80000-3)
-STANDARD_GRAVITY = 9.80665
 #: largest |q| - 1 accepted for a rim quaternion before it is refused (it is normalised)
 QUATERNION_TOLERANCE = 1e-6
-#: the largest rim acceleration [m/s^2] with which :meth:`TireForceElement.advance`
-#: absorbs a mismatch between the inputs and the last step's extrapolation (a mismatch
-#: d over a step h needs 2 d / h^2).  A wheel's hub sees some 10 g over a cleat or a
-#: pothole; 100 g is taken as beyond any plausible motion.  A master that holds its
-#: inputs over a step (zero-order hold) leaves a mismatch of a h^2 / 2 for a rim
-#: accelerating at a, well inside.
-MAX_RIM_ACCELERATION = 1.0e3
-#: the same for the rim's rotation [rad/s^2].  Braking a wheel from 100 km/h to lock
-#: within 50 ms takes some 2e3 rad/s^2; over a cleat, the wheel of the quarter car
-#: (spin inertia 0.6 kg m^2 besides the tire's) swings at up to 1e3-1e4 rad/s^2 with
-#: the tire's wind-up mode.  Spin inputs left at zero at 100 km/h jump by 1.8e5.
-MAX_RIM_ANGULAR_ACCELERATION = 1.0e5
+#: plausibility limits of the rim inputs [m/s^2, rad/s^2] (:class:`~tire_core.settings.SolverSettings`)
+MAX_RIM_ACCELERATION = SolverSettings().max_rim_acceleration
+MAX_RIM_ANGULAR_ACCELERATION = SolverSettings().max_rim_angular_acceleration
 #: deepest static press-down that an initialization at a vertical load tries, as a
 #: fraction of the section height
 MAX_PRESS_DOWN = 0.5
-#: internal step of the dynamics [s]: resolves the belt modes up to about 500 Hz with
-#: 20 steps per period, and a 20 mm cleat at 40 km/h with 18 steps
-DEFAULT_STEP = 1e-4
+#: internal step of the dynamics [s] (:class:`~tire_core.settings.SolverSettings`)
+DEFAULT_STEP = SolverSettings().dt
+#: contact points per edge (:class:`~tire_core.settings.ContactSettings`), as the FMU reads it
+DEFAULT_DYNAMIC_CONTACT_POINTS = Settings().contact.points_per_edge
+
+#: keyword arguments of :class:`TireForceElement` -> dotted setting names
+_KEYWORDS = {"pressure": "pressure.inflation", "friction": "contact.friction.coefficient", "damping": "damping",
+             "penalty": "contact.penalty", "contact_points": "contact.points_per_edge", "dt": "solver.dt",
+             "gravity": "gravity", "v_reg": "contact.friction.v_reg", "rtol": "solver.rtol",
+             "max_iter": "solver.max_iterations", "max_halvings": "solver.max_halvings",
+             "friction_model": "contact.friction.model", "tread_stiffness": "contact.friction.tread_stiffness",
+             "max_rim_acceleration": "solver.max_rim_acceleration",
+             "max_rim_angular_acceleration": "solver.max_rim_angular_acceleration",
+             "rim_extrapolation": "solver.rim_extrapolation"}
 
 
-class TireForceElement:
-    """A tire on a rim driven by its pose, pressed on a road.
+class TireForceElement(TireOnRim):
+    """A tire on a rim driven by its pose, pressed on a road: a
+    :class:`~tire_core.tire_on_rim.TireOnRim` stepped in communication steps.
 
     Parameters
     ----------
     tire : Tire
-    pressure : float
+    pressure : float, optional
         Inflation pressure (gauge) [Pa].
     road : Road, dict, or None
         The road in the global frame (default: flat at z = 0).
-    friction : float
-        Coulomb friction coefficient (default :data:`tire_core.rolling.DEFAULT_FRICTION`).
-    damping : float
-        Kelvin-Voigt damping time [s] (default :data:`tire_core.rolling.DEFAULT_DAMPING`).
-    penalty : float
-        Contact stiffness per unit area [N/m^3].
-    contact_points : int
-        Contact points per element edge.
-    dt : float
-        Largest internal step [s].
-    gravity : float
-        Gravity acting on the tire's own mass along -Z [m/s^2] (0 to switch it off).
-    v_reg : float
-        Friction regularisation velocity of the "viscous" law [m/s].
-    friction_model, tread_stiffness :
-        The friction law and the brush law's tread stiffness [N/m^3] (see
-        :class:`tire_core.contact.Contact`; default the brush law, 1e8 N/m^3).
-    rtol : float
-        Newton tolerance of the time steps, relative to the largest of the inertia,
-        internal and external force norms (default ``rolling.DEFAULT_RTOL`` = 1e-3, where
-        it is justified: in the cleat run it moves the rim force by under half the
-        time-step error).
-    max_iter : int
-        Newton iterations allowed per substep.
-    max_halvings : int
-        How often a failing substep is halved before the communication step is refused.
-    max_rim_acceleration, max_rim_angular_acceleration : float
-        Plausibility limits [m/s^2, rad/s^2] of the inputs' mismatch with the last
-        step's extrapolation (defaults :data:`MAX_RIM_ACCELERATION`,
-        :data:`MAX_RIM_ANGULAR_ACCELERATION`): a larger jump is refused
+    settings : Settings, optional
+        All settings at once (default ``Settings()``: :mod:`tire_core.settings` gives
+        each default, its unit and its source).
+    friction, damping, penalty, contact_points, dt, gravity, v_reg, rtol, max_iter, max_halvings, \
+friction_model, tread_stiffness, max_rim_acceleration, max_rim_angular_acceleration, rim_extrapolation :
+        Single settings that replace those of ``settings`` (the FMU's parameters pass
+        them so): ``friction`` is ``contact.friction.coefficient``, ``contact_points``
+        ``contact.points_per_edge``, ``max_iter`` ``solver.max_iterations``,
+        ``rim_extrapolation`` ``solver.rim_extrapolation`` ({"second", "end"}: what the
+        inputs of a step are, :class:`~tire_core.rim.RimMotion`), and so on
+        (``_KEYWORDS``).  A mismatch of the inputs with the last step's extrapolation
+        beyond ``max_rim_acceleration`` or ``max_rim_angular_acceleration`` is refused
         (:class:`~tire_core.errors.ModelError`), the element left as it was.
-    rim_extrapolation : {"second", "end"}
-        What the inputs of a step are (:class:`~tire_core.rim.RimMotion`): "second"
-        (default), the rim's state at the step's start, extrapolated to second order;
-        "end", the rim's state at the step's end (a Gauss-Seidel master's).
     """
 
-    def __init__(self, tire, pressure=2.5e5, road=None, friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING,
-                 penalty=DEFAULT_PENALTY, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS, dt=DEFAULT_STEP,
-                 gravity=STANDARD_GRAVITY, v_reg=0.05, rtol=DEFAULT_RTOL, max_iter=20, max_halvings=4,
-                 friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS,
-                 max_rim_acceleration=MAX_RIM_ACCELERATION, max_rim_angular_acceleration=MAX_RIM_ANGULAR_ACCELERATION,
-                 rim_extrapolation="second"):
-        for name, v, lo in (("inflation pressure", pressure, 0.0), ("internal step dt", dt, None),
-                            ("gravity", gravity, 0.0), ("max_rim_acceleration", max_rim_acceleration, None),
-                            ("max_rim_angular_acceleration", max_rim_angular_acceleration, None)):
-            if not np.isfinite(v) or (lo is None and v <= 0) or (lo is not None and v < lo):
-                req = "> 0" if lo is None else f">= {lo:g}"
-                raise ModelError(f"{name} = {v!r} must be finite and {req}")
-        if int(max_iter) < 1 or int(max_halvings) < 0:
-            raise ModelError(f"max_iter = {max_iter!r} must be >= 1 and max_halvings = {max_halvings!r} >= 0")
-        if int(contact_points) < 2:
-            raise ModelError(f"contact points per edge = {contact_points!r} must be an integer >= 2")
-        self.tire = tire
-        self.model = m = tire.model
-        self.pressure_value = float(pressure)
-        self.road = Flat(0.0) if road is None else make_road(road)
-        self.dt = float(dt)
-        self.gravity = float(gravity)
-        self.max_halvings = int(max_halvings)
-        self.max_rim_acceleration = float(max_rim_acceleration)
-        self.max_rim_angular_acceleration = float(max_rim_angular_acceleration)
-        self.contact = Contact(m, self.road, penalty, elements=tire.contact_elements, points=int(contact_points),
-                               friction=friction, v_reg=v_reg, friction_model=friction_model,
-                               tread_stiffness=tread_stiffness)
-        self.pressure = Pressure(m, pressure, closure=tire.rim_band(), follow_load_factor=False)
-        self.loads = Loads(m).add(self.pressure).add(self.contact)
-        self.mass = MassMatrix(m)
-        if self.gravity > 0:
-            self.loads.nodal_force(np.arange(m.n_nodes),
-                                   np.asarray(self.mass.M_phi.sum(axis=1)).ravel()[:, None] * [0.0, 0.0, -self.gravity])
-        self.rim = RimMotion(tire, rim_extrapolation)
-        self.integrator = MidpointIntegrator(m, loads=self.loads, motion=self.rim, damping=damping, rtol=rtol,
-                                             max_iter=int(max_iter))
-        self.rim_radius = float(np.hypot(m.X0[tire.bead, 0], m.X0[tire.bead, 2]).max())
-        self._half_thickness = 0.5 * m.thickness_at_nodes()
-        self.settings = dict(pressure=self.pressure_value, road=repr(self.road), friction=float(friction),
-                             damping=float(damping), penalty=float(penalty), contact_points=int(contact_points),
-                             dt=self.dt, gravity=self.gravity, v_reg=float(v_reg), rtol=float(rtol),
-                             max_iter=int(max_iter), max_halvings=self.max_halvings,
-                             friction_model=friction_model, tread_stiffness=float(tread_stiffness),
-                             rim_extrapolation=rim_extrapolation)
+    def __init__(self, tire, pressure=None, road=None, friction=None, damping=None, penalty=None,
+                 contact_points=None, dt=None, gravity=None, v_reg=None, rtol=None, max_iter=None,
+                 max_halvings=None, friction_model=None, tread_stiffness=None, max_rim_acceleration=None,
+                 max_rim_angular_acceleration=None, rim_extrapolation=None, settings=None):
+        given = dict(pressure=pressure, friction=friction, damping=damping, penalty=penalty,
+                     contact_points=contact_points, dt=dt, gravity=gravity, v_reg=v_reg, rtol=rtol,
+                     max_iter=max_iter, max_halvings=max_halvings, friction_model=friction_model,
+                     tread_stiffness=tread_stiffness, max_rim_acceleration=max_rim_acceleration,
+                     max_rim_angular_acceleration=max_rim_angular_acceleration,
+                     rim_extrapolation=rim_extrapolation)
+        s = Settings() if settings is None else settings
+        if not isinstance(s, Settings):
+            raise ModelError(f"settings must be a tire_core.settings.Settings, not {type(s).__name__}")
+        s = s.with_(**{_KEYWORDS[k]: v for k, v in given.items() if v is not None})
+        super().__init__(tire, s, road)
+        sv, c = s.solver, s.contact
+        self.pressure_value = s.pressure.inflation
+        self.dt = sv.dt
+        self.gravity = s.gravity
+        self.max_halvings = sv.max_halvings
+        self.max_rim_acceleration = sv.max_rim_acceleration
+        self.max_rim_angular_acceleration = sv.max_rim_angular_acceleration
+        self._half_thickness = 0.5 * self.model.thickness_at_nodes()
+        #: the set-up as it enters the state fingerprint and the FMU state (names kept
+        #: from before the settings objects, so that states taken then still fit)
+        self.settings = dict(pressure=self.pressure_value, road=repr(self.road), friction=c.friction.coefficient,
+                             damping=s.damping, penalty=c.penalty, contact_points=c.points_per_edge,
+                             dt=self.dt, gravity=self.gravity, v_reg=c.friction.v_reg, rtol=sv.rtol,
+                             max_iter=sv.max_iterations, max_halvings=self.max_halvings,
+                             friction_model=c.friction.model, tread_stiffness=c.friction.tread_stiffness,
+                             rim_extrapolation=sv.rim_extrapolation)
+        m = self.model
         h = hashlib.sha256()
         for a in (m.X0, m.D0, m.conn, m.thickness):
             h.update(np.ascontiguousarray(a).tobytes())
@@ -171,7 +130,6 @@ class TireForceElement:
         self.fingerprint = h.hexdigest()[:32]
         self.state = None
         self.outputs = None
-        self.unloaded_radius = None
         self.initial_position = None
         self.static_iterations = 0
 
@@ -213,17 +171,11 @@ class TireForceElement:
         c, q, v, w = self.check_inputs(position, quaternion, velocity, omega)
         if vertical_load is not None and (not np.isfinite(vertical_load) or vertical_load <= 0):
             raise ModelError(f"initial vertical load {vertical_load!r} must be finite and > 0 [N]")
-        m, tire = self.model, self.tire
-        inf = inflate(tire, self.pressure_value)
-        if not inf.converged:
-            raise ConvergenceError(f"inflation to {self.pressure_value:g} Pa failed: {inf.message}")
-        hn = m.thickness_at_nodes()[:, None]
-        chi = inf.state.X + 0.5 * hn * inf.state.D
-        self.unloaded_radius = float(np.hypot(chi[:, 0], chi[:, 2]).max())
+        inf = self.inflate()
         R = quat_to_matrix(q)
         Xi = inf.state.X @ R.T + c
         Di = inf.state.D @ R.T
-        chi = Xi + 0.5 * hn * Di
+        chi = self.tire.outer_surface(Xi, Di)
         gap = chi[:, 2] - self.road.height(chi[:, 0], chi[:, 1])
         first_contact = float(c[2] - gap.min())          # rim height at first contact
         self.static_iterations = 0
@@ -238,13 +190,12 @@ class TireForceElement:
             targets = iter([first_contact - c[2]] if c[2] < first_contact else [])
         else:
             targets = None
-            # secant on the rim travel, from a stiffness estimate of 250 N/mm (the
-            # default tire at 2.5 bar, tests/test_tire.py)
+            # secant on the rim travel, from the stiffness guess of the settings
             history = [(0.0, 0.0)]
             # the deepest press-down tried: half the section height (a real tire bottoms
             # out on its rim at 35-40 % of it)
             cap = MAX_PRESS_DOWN * (self.unloaded_radius - self.rim_radius)
-            nxt = min(vertical_load / 2.5e5, cap)
+            nxt = min(vertical_load / VERTICAL_STIFFNESS_GUESS, cap)
         for it in range(12):
             if targets is not None:
                 nxt = next(targets, None)
@@ -270,35 +221,22 @@ class TireForceElement:
         c = c.copy()
         c[2] = first_contact - travel
         self.initial_position = c
-        self.rim.set(t, c, q, v, w)
-        self.state = DynamicState.rigid(m, v, w, about=c, X=state.X, D=state.D, t=float(t))
+        self.state = self.start(t, c, q, v, w, state.X, state.D)
         self.outputs = self._outputs(self.state, load, 0, fc, npts)
         return self
 
     def _press(self, state, c, first_contact, travel, target, progress):
-        """Static press-down at constant pressure (and gravity) from ``travel`` below
-        first contact to ``target``; the state, rim load, contact force and points."""
-        m, tire = self.model, self.tire
+        """Static press-down (:meth:`TireOnRim.press`) from ``travel`` below first contact
+        to ``target``; the state, rim load, contact force and points."""
         step = target - travel
-        cons = Constraints(m.n_nodes).fix(tire.bead, "xy").clamp_director(tire.bead)
-        for n in tire.bead:
-            cons.prescribe(n, "z", -step)
-        loads = Loads(m).add(Pressure(m, self.pressure_value, follow_load_factor=False))
-        loads.dead[:] = self.loads.dead
-        contact = Contact(m, self.road, self.contact.penalty, elements=tire.contact_elements, points=self.contact.points)
-        loads.add(contact)
-        res = solve_static(m, loads, cons, steps=max(2, int(np.ceil(abs(step) / 0.005))), state=state,
-                           progress=progress)
+        res = self.press(state, step, max(2, int(np.ceil(abs(step) / 0.005))),
+                         centre=[c[0], c[1], first_contact - travel], progress=progress)
         if not res.converged:
             raise ConvergenceError(f"static press-down to {target * 1e3:.1f} mm below first contact at the initial "
                                    f"rim pose failed: {res.message}")
-        self.static_iterations += int(sum(s.iterations for s in res.steps))
-        last = res.steps[-1]
-        centre = np.array([c[0], c[1], first_contact - target])
-        load = tire.rim_load(last.X, last.D, np.hstack([last.reactions, last.director_reactions]), centre=centre)
-        contact.force(m, last.X, last.D, 1.0)
-        fc = np.array([0.0, 0.0, contact.normal_force])
-        return res.state, load, fc, contact.active_points
+        self.static_iterations += int(res.iterations.sum())
+        fc = np.array([0.0, 0.0, res.contact_force[-1]])
+        return res.state, (res.force[-1], res.moment[-1]), fc, int(res.contact_points[-1])
 
     # -- stepping -------------------------------------------------------------------------
     def advance(self, h, position, quaternion, velocity, omega):
@@ -330,7 +268,7 @@ class TireForceElement:
                 f"{self.max_rim_acceleration:g} m/s^2 and {self.max_rim_angular_acceleration:g} rad/s^2 "
                 f"(max_rim_acceleration, max_rim_angular_acceleration). The inputs must be the rim's state at the "
                 f"communication point, with the velocities (rim.lin_vel, rim.ang_vel) that carry it to the next")
-        self.integrator._lu = None
+        self.fresh_factorization()
         # the bead nodes start the step with the velocity of the rim motion (that of the
         # blend at t0, the last step's end velocity).  Left to the midpoint recursion
         # (V1 = 2 dX/dt - V0) they would ring, and the ringing would enter the rim
@@ -344,11 +282,8 @@ class TireForceElement:
         iters = 0
         try:
             for k in range(n):
-                target = t0 + h * (k + 1) / n
-                new, info = advance(self.integrator, st, target - st.t, self.max_halvings)
-                new.t = target
+                new, info, F, M = self.step_to(st, t0 + h * (k + 1) / n)
                 iters += info.iterations
-                F, M = self._rim_load(st, new, info)
                 st = new
         except ConvergenceError as exc:
             self.set_state(saved)
@@ -357,9 +292,6 @@ class TireForceElement:
         self.state = st
         self.outputs = self._outputs(st, (F, M), iters)
         return self.outputs
-
-    def _rim_load(self, before, after, info):
-        return rim_load(self.tire, self.rim, before, after, info)
 
     def _outputs(self, st, load, iterations, contact_force=None, contact_points=None):
         c = self.rim.centre(st.t)
@@ -399,7 +331,7 @@ class TireForceElement:
         self.rim.set_state(s.rim)
         self.state = s.dynamic.copy()
         self.outputs = _copy_outputs(s.outputs)
-        self.integrator._lu = None
+        self.fresh_factorization()
 
 
 def _copy_outputs(o):

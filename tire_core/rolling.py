@@ -10,32 +10,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import DEFAULT_TREAD_STIFFNESS, Contact
-from .dynamics import DynamicState, MidpointIntegrator, advance
 from .errors import ConvergenceError, ModelError
-from .experiments import DEFAULT_PENALTY, inflate, lowest_point, press
-from .loads import Loads
-from .pressure import Pressure
-from .rim import RimMotion, rim_load
+from .experiments import lowest_point
 from .road import CLEAT_EDGE, Cleat, Flat
+from .settings import ContactSettings, FrictionSettings, PressureSettings, Settings, SolverSettings
+from .tire_on_rim import TireOnRim
 
-#: default friction coefficient, dry asphalt (Pacejka 2012, ch. 1: 0.8-1.2)
-DEFAULT_FRICTION = 1.0
-#: default Kelvin-Voigt damping time [s].  Rubber compounds have loss factors of about
-#: 0.1-0.2; beta = 1.5e-4 s gives a damping ratio beta*omega/2 of 0.05 at 100 Hz, the range
-#: of the tire's first belt modes, so the ringing after a cleat decays in a few periods.
-DEFAULT_DAMPING = 1.5e-4
-#: contact points per element edge in dynamics (in-element points, DESIGN.md point 5):
-#: on the default 96 x 20 mesh 3 per edge (10.5 mm apart) put a -1000 N excursion into
-#: the 20 km/h cleat's Fx that 4 (7 mm) and the 128 x 26 mesh do not show
-DEFAULT_DYNAMIC_CONTACT_POINTS = 4
-#: default Newton tolerance of rolling and co-simulation steps, relative to the force scale
-#: (about 6.6 kN for the default tire at 2.5 bar, so 1e-3 leaves 6.6 N of imbalance over
-#: all unknowns).  In the 20 km/h cleat run (96 x 20, dt = 1e-4 s, bench/study_cleat.py)
-#: it moves the Fx and Fz histories by 0.08 % and 0.07 % of their range against 1e-6,
-#: under half the time-step error of that run (0.18 %, 0.17 %), with no growth over
-#: 150 ms (at most 6 N, 1.6 N m), in 1.5 instead of 5.8 Newton iterations per step.
-DEFAULT_RTOL = 1e-3
+#: default friction coefficient (:class:`~tire_core.settings.FrictionSettings`)
+DEFAULT_FRICTION = FrictionSettings().coefficient
+#: default Kelvin-Voigt damping time [s] (:class:`~tire_core.settings.Settings`)
+DEFAULT_DAMPING = Settings().damping
+#: contact points per element edge in dynamics (:class:`~tire_core.settings.ContactSettings`)
+DEFAULT_DYNAMIC_CONTACT_POINTS = ContactSettings().points_per_edge
+#: default Newton tolerance of rolling and co-simulation steps, relative to the force
+#: scale (:class:`~tire_core.settings.SolverSettings`)
+DEFAULT_RTOL = SolverSettings().rtol
+#: default inflation pressure [Pa] (:class:`~tire_core.settings.PressureSettings`)
+DEFAULT_PRESSURE = PressureSettings().inflation
+#: halvings of a failing step of :func:`run` (that of :func:`tire_core.dynamics.advance`)
+ROLLING_HALVINGS = 6
 
 
 @dataclass
@@ -58,8 +51,9 @@ class RollingRun:
                 "friction Fx [N]": self.friction[:, 0], "Newton iterations": self.iterations}
 
 
-class RollingSetup:
-    """A tire on its rim, pressed onto a road, ready to roll.
+class RollingSetup(TireOnRim):
+    """A tire on its rim, pressed onto a road, ready to roll: a
+    :class:`~tire_core.tire_on_rim.TireOnRim` with the rim at a fixed axle height.
 
     Parameters
     ----------
@@ -76,49 +70,46 @@ class RollingSetup:
         Longitudinal slip of the rim spin: omega = (1 + slip) speed / R_e, with the
         effective rolling radius R_e = R_0 - deflection/3 (a common approximation for
         radial tires).  slip < 0 brakes, > 0 drives.
-    rtol : float
-        Newton tolerance of the time steps, relative to the force scale (default
-        ``DEFAULT_RTOL`` = 1e-3).
+    friction, damping, penalty, points, v_reg, rtol, friction_model, tread_stiffness :
+        The settings (:mod:`tire_core.settings`), unless ``settings`` is given.
+    settings : Settings, optional
+        All of them at once (its pressure replaces ``pressure``).  The default of a
+        rolling run has no gravity (the fixed axle carries the tire) and halves a
+        failing step up to :data:`ROLLING_HALVINGS` times.
     """
 
-    def __init__(self, tire, pressure=2.5e5, deflection=0.02, road=None, speed=5.0, slip=0.0,
-                 friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=DEFAULT_PENALTY,
-                 points=DEFAULT_DYNAMIC_CONTACT_POINTS, v_reg=0.05, rtol=DEFAULT_RTOL, friction_model="brush",
-                 tread_stiffness=DEFAULT_TREAD_STIFFNESS):
+    def __init__(self, tire, pressure=DEFAULT_PRESSURE, deflection=0.02, road=None, speed=5.0, slip=0.0,
+                 friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=ContactSettings().penalty,
+                 points=DEFAULT_DYNAMIC_CONTACT_POINTS, v_reg=FrictionSettings().v_reg, rtol=DEFAULT_RTOL,
+                 friction_model=FrictionSettings().model, tread_stiffness=FrictionSettings().tread_stiffness,
+                 settings=None):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
-        m = tire.model
-        self.tire = tire
-        inf = inflate(tire, pressure)
-        if not inf.converged:
-            raise ConvergenceError(f"inflation failed: {inf.message}")
+        if settings is None:
+            settings = Settings(
+                pressure=PressureSettings(pressure), damping=damping, gravity=0.0,
+                contact=ContactSettings(points, penalty, FrictionSettings(friction, friction_model, tread_stiffness,
+                                                                          v_reg)),
+                solver=SolverSettings(rtol=rtol, max_halvings=ROLLING_HALVINGS))
+        super().__init__(tire, settings)
+        inf = self.inflate()
         self.ground = float(lowest_point(tire, inf.state)[2])
-        pr = press(tire, pressure, Flat(self.ground), deflection, steps=4, penalty=penalty, contact_points=points,
-                   inflated=inf, keep_states=True)
+        self.set_road(Flat(self.ground))
+        pr = self.press(inf.state, deflection, steps=4, keep_states=True)
         if not pr.converged:
             raise ConvergenceError(f"static press-down failed: {pr.message}")
         st = pr.states[-1]
         self.static_force = pr.force[-1]
-        self.road = Flat(self.ground) if road is None else road
-        self.contact = Contact(m, self.road, penalty, elements=tire.contact_elements, points=points,
-                               friction=friction, v_reg=v_reg, friction_model=friction_model,
-                               tread_stiffness=tread_stiffness)
-        self.pressure = Pressure(m, pressure, closure=tire.rim_band(), follow_load_factor=False)
-        self.loads = Loads(m).add(self.pressure).add(self.contact)
-        self.rim = RimMotion(tire)
-        # unloaded radius of the inflated tire's outer surface
-        chi = inf.state.X + 0.5 * m.thickness_at_nodes()[:, None] * inf.state.D
-        R0 = float(np.max(np.hypot(chi[:, 0], chi[:, 2])))
-        self.unloaded_radius = R0
+        if road is not None:
+            self.set_road(road)
+        R0 = self.unloaded_radius
         self.effective_radius = R0 - deflection / 3.0
         self.omega = (1.0 + slip) * speed / self.effective_radius
         self.speed = speed
         self.centre0 = np.array([0.0, 0.0, -deflection])
-        self.rim.set(0.0, self.centre0, [1.0, 0.0, 0.0, 0.0], [speed, 0.0, 0.0], [0.0, self.omega, 0.0])
         # the bead nodes are on the rim: their reference positions are rim coordinates
-        self.integrator = MidpointIntegrator(m, loads=self.loads, motion=self.rim, damping=damping, rtol=rtol)
-        self.state = DynamicState.rigid(m, [speed, 0.0, 0.0], [0.0, self.omega, 0.0], about=self.centre0,
-                                        X=st.X, D=st.D)
+        self.state = self.start(0.0, self.centre0, [1.0, 0.0, 0.0, 0.0], [speed, 0.0, 0.0], [0.0, self.omega, 0.0],
+                                st.X, st.D)
 
 
 def run(setup, t_end, dt=1e-4, callback=None, progress=None):
@@ -137,9 +128,7 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
     t0 = time.perf_counter()
     for k in range(n):
         target = t_start + (k + 1) * dt
-        new, info = advance(setup.integrator, st, target - st.t)
-        new.t = target
-        F, M = rim_load(setup.tire, setup.rim, st, new, info)
+        new, info, F, M = setup.step_to(st, target)
         out["t"].append(new.t)
         out["x"].append(setup.rim.centre(new.t)[0])
         out["F"].append(F)
@@ -161,7 +150,7 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
 FREE_ROLLING_DISTANCE = 0.25
 
 
-def free_rolling_slip(tire, speed, pressure=2.5e5, deflection=0.02, window=None, dt=2e-4, trial=(0.0, 0.03), **kw):
+def free_rolling_slip(tire, speed, pressure=DEFAULT_PRESSURE, deflection=0.02, window=None, dt=2e-4, trial=(0.0, 0.03), **kw):
     """Spin slip at which the rim carries no torque (free rolling), relative to the
     estimate ``speed / R_e`` of :class:`RollingSetup`.
 
@@ -193,16 +182,15 @@ def cleat_clearance(setup, height=0.010, width=0.020, edge=CLEAT_EDGE):
     than ``height`` above the ground, plus one element length around (the surface
     between nodes), half the width, and three edge lengths of the tanh flank (where the
     flank is down to e^-6 of H)."""
-    m = setup.tire.model
     st = setup.state
-    chi = st.X + 0.5 * m.thickness_at_nodes()[:, None] * st.D
+    chi = setup.tire.outer_surface(st.X, st.D)
     low = chi[:, 2] < setup.ground + height
     front = float(np.max(chi[low, 0])) - float(setup.centre0[0])
     element = 2.0 * np.pi * setup.unloaded_radius / setup.tire.n_around
     return front + element + 0.5 * width + 3.0 * edge
 
 
-def cleat_setup(tire, speed, pressure=2.5e5, deflection=0.02, cleat_x=None, height=0.010, width=0.020,
+def cleat_setup(tire, speed, pressure=DEFAULT_PRESSURE, deflection=0.02, cleat_x=None, height=0.010, width=0.020,
                 approach=0.010, **kw):
     """Fixed-axle cleat test: the cleat (default 10 x 20 mm) at ``cleat_x`` ahead of the
     axle on the ground of the static press-down (default: ``approach`` [m] beyond
@@ -221,7 +209,6 @@ def cleat_setup(tire, speed, pressure=2.5e5, deflection=0.02, cleat_x=None, heig
     if cleat_x < clear:
         raise ModelError(f"cleat_x = {cleat_x!r} m puts the cleat into the pressed tire; it must be at least "
                          f"{clear:.4f} m ahead of the axle for this tire and deflection")
-    s.road = cleat
-    s.contact.road = cleat
+    s.set_road(cleat)
     s.cleat_x = float(cleat_x)
     return s

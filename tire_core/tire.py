@@ -24,6 +24,7 @@ import numpy as np
 from .errors import ModelError
 from .material import Orthotropic
 from .model import Section, ShellModel
+from .settings import TIRE_CORE_MESH
 
 DEFAULT_TIRE = "225_45R17.toml"
 _SIZE = re.compile(r"^\s*(\d{3})\s*/\s*(\d{2,3})\s*Z?R\s*(\d{2}(?:\.\d)?)\s*$", re.IGNORECASE)
@@ -225,7 +226,7 @@ class Tire:
     rim_centre : (3,) the rim centre in the reference configuration (the origin)
     """
 
-    def __init__(self, definition, n_around=96, n_across=20):
+    def __init__(self, definition, n_around=TIRE_CORE_MESH.n_around, n_across=TIRE_CORE_MESH.n_across):
         if int(n_around) < 8:
             raise ModelError(f"n_around = {n_around!r} must be >= 8")
         if int(n_across) < len(definition.regions):
@@ -257,12 +258,20 @@ class Tire:
         self.rim_centre = np.zeros(3)
         self.profile = pts
 
+    def outer_surface(self, X, D):
+        """The outer (tread) surface chi = phi + (h/2) d at the nodes, (nn, 3) [m] (paper eq. 15)."""
+        return X + 0.5 * self.model.thickness_at_nodes()[:, None] * D
+
+    def outer_radius_at(self, X, D):
+        """Largest distance of the outer surface from the spin axis of the reference rim
+        pose (the Y axis) [m]: the unloaded radius of an inflated state."""
+        chi = self.outer_surface(X, D)
+        return float(np.hypot(chi[:, 0], chi[:, 2]).max())
+
     @property
     def outer_radius(self):
         """Largest radius of the outer surface phi + h/2 d in the reference state [m]."""
-        m = self.model
-        chi = m.X0 + 0.5 * m.thickness_at_nodes()[:, None] * m.D0
-        return float(np.hypot(chi[:, 0], chi[:, 2]).max())
+        return self.outer_radius_at(self.model.X0, self.model.D0)
 
     def rim_band(self):
         """Quads from the left bead ring to the right one that close the cavity on the rim
@@ -294,7 +303,7 @@ class Tire:
         return F, M
 
 
-def build_tire(definition=None, size=None, n_around=96, n_across=20):
+def build_tire(definition=None, size=None, n_around=TIRE_CORE_MESH.n_around, n_across=TIRE_CORE_MESH.n_across):
     """A :class:`Tire` from a definition (path, parsed definition, or None for the
     bundled 225/45 R17), optionally at another size string such as ``"205/55 R16"``."""
     if isinstance(definition, TireDefinition):
