@@ -140,11 +140,13 @@ def unzipdir(fmu_file, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def c_host(tmp_path_factory):
-    """tests/c_host/host.c compiled with gcc."""
+    """tests/c_host/host.c compiled with gcc, against the official FMI 2.0 headers where
+    fmpy has them (fmu/native/build.py, header_flags)."""
     import subprocess
+    from fmu.native.build import header_flags
     root = Path(__file__).resolve().parents[1]
     exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", f"-I{root / 'fmu' / 'native'}", "-o", str(exe),
+    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", *header_flags(), "-o", str(exe),
                     str(root / "tests" / "c_host" / "host.c"), "-ldl"], check=True, capture_output=True)
     return exe
 

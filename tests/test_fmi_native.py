@@ -183,6 +183,28 @@ def test_library_exports_fmi2_and_does_not_link_libpython(tmp_path):
     assert dll.fmi2GetTypesPlatform() == b"default"
 
 
+def test_the_layer_is_checked_against_the_official_fmi2_headers(tmp_path):
+    """fmpy ships the FMI 2.0 standard's headers; the layer is compiled against them, so
+    a definition that strays from an official prototype does not build.  Without them,
+    fmi2_abi.h's own declarations give the same library."""
+    from fmu.native.build import C_SOURCE, HERE, header_flags, official_headers
+    folder = official_headers()
+    assert folder is not None and (folder / "fmi2Functions.h").is_file()   # fmpy is a dependency here
+    flags = header_flags()
+    assert "-DSHELLTIRE_OFFICIAL_FMI2_HEADERS" in flags and f"-I{folder}" in flags
+    wrong = tmp_path / "wrong.c"
+    wrong.write_text('#include "fmi2_abi.h"\nfmi2Status fmi2DoStep(fmi2Component c, double t) { return fmi2OK; }\n')
+    out = subprocess.run(["gcc", "-c", "-std=c11", *flags, "-o", str(tmp_path / "w.o"), str(wrong)],
+                         capture_output=True, text=True)
+    assert out.returncode != 0 and "fmi2DoStep" in out.stderr, out.stderr
+    own = tmp_path / "own.so"
+    subprocess.run(["gcc", "-shared", "-fPIC", "-std=c11", "-Wall", "-Werror", "-fvisibility=hidden", f"-I{HERE}",
+                    "-o", str(own), str(C_SOURCE), "-ldl", "-lpthread"], check=True, capture_output=True)
+    syms = subprocess.run(["nm", "-D", "--defined-only", str(own)], capture_output=True, text=True,
+                          check=True).stdout.split()
+    assert {s for s in syms if s.startswith("fmi2")} == set(FMI_FUNCTIONS)
+
+
 def test_compile_names_missing_compiler(tmp_path):
     with pytest.raises(BuildError, match="no-such-cc"):
         compile_library(tmp_path / "x.so", compiler="no-such-cc")

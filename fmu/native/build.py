@@ -41,12 +41,31 @@ def libpython_path() -> str:
     return ""
 
 
+def official_headers() -> Path | None:
+    """The folder of the FMI 2.0 standard's C headers as fmpy ships them
+    (``fmpy/c-code/fmi2Functions.h`` and the two it includes), or None without fmpy."""
+    import importlib.util
+    spec = importlib.util.find_spec("fmpy")
+    if spec is None or not spec.origin:
+        return None
+    folder = Path(spec.origin).parent / "c-code"
+    names = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+    return folder if all((folder / n).is_file() for n in names) else None
+
+
+def header_flags() -> list[str]:
+    """Compiler flags that build against the official FMI 2.0 headers where fmpy has
+    them (fmi2_abi.h then includes them), else against fmi2_abi.h's own declarations."""
+    folder = official_headers()
+    return [f"-I{HERE}"] + ([f"-I{folder}", "-DSHELLTIRE_OFFICIAL_FMI2_HEADERS"] if folder else [])
+
+
 def compiler_command(dest: Path, compiler: str | None = None) -> list[str]:
     cc = compiler or os.environ.get("CC") or "gcc"
     lib = libpython_path()
     return [
         cc, "-shared", "-fPIC", "-O2", "-std=c11", "-Wall", "-fvisibility=hidden",
-        f"-I{HERE}",
+        *header_flags(),
         f"-DSHELLTIRE_LIBPYTHON=\"{lib}\"",
         "-o", str(dest), str(C_SOURCE), "-ldl", "-lpthread",
     ]

@@ -1,4 +1,12 @@
 /*
+ * The FMI 2.0 co-simulation ABI for ShellTire's C layer (fmi2.c) and the test host.
+ *
+ * Built with SHELLTIRE_OFFICIAL_FMI2_HEADERS defined (fmu/native/build.py does, where
+ * fmpy is installed), this includes the standard's own headers, fmi2Functions.h and
+ * friends as fmpy ships them in fmpy/c-code, so the compiler checks every definition
+ * in fmi2.c against the official prototypes.  Without them, the declarations below
+ * stand in:
+ *
  * ShellTire's own declarations of the FMI 2.0 co-simulation ABI.
  *
  * Written from the FMI 2.0 specification's description of the C interface
@@ -9,6 +17,10 @@
  */
 #ifndef SHELLTIRE_FMI2_ABI_H
 #define SHELLTIRE_FMI2_ABI_H
+
+#if defined(SHELLTIRE_OFFICIAL_FMI2_HEADERS)
+#include "fmi2Functions.h"
+#else
 
 #include <stddef.h>
 
@@ -152,4 +164,5 @@ SHELLTIRE_FMI2_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2
 }
 #endif
 
+#endif /* SHELLTIRE_OFFICIAL_FMI2_HEADERS */
 #endif /* SHELLTIRE_FMI2_ABI_H */
