@@ -141,7 +141,7 @@ class _Pardiso:
         self.iparm = np.zeros(64, np.int32)
         ip = self.iparm
         ip[0] = 1           # the values below, the rest 0 (defaults)
-        ip[1] = 0           # minimum-degree ordering (fastest here; nested dissection 15 % slower)
+        ip[1] = 0           # minimum-degree ordering (faster here than nested dissection in bench/bench_cleat.py)
         ip[9] = 13          # pivot perturbation 1e-13
         ip[27] = 1 if single else 0     # matrix, factors, right-hand side and solution in float32
         ip[34] = 1          # zero-based ia, ja
