@@ -52,14 +52,12 @@ class Tire:
 
     def __init__(self, md, unzipdir, vr, name="tire", **params):
         self.vr = vr
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-                           instanceName=name)
+        self.s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir),
+                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.s.instantiate(callbacks=CALLBACKS, loggingOn=False)
         self.s.setupExperiment(startTime=0.0)
         self.t = 0.0
-        p = dict(MESH)
-        p.update(params)
-        for k, v in p.items():
+        for k, v in dict(MESH, **params).items():
             if isinstance(v, str):
                 self.s.setString([vr[k]], [v])
             elif isinstance(v, int):
@@ -68,6 +66,7 @@ class Tire:
                 self.s.setReal([vr[k]], [float(v)])
 
     def set(self, **inputs):
+        """Inputs by name, dotted or with ``__`` for the dots (``rim__pos__z``)."""
         names = [k.replace("__", ".") for k in inputs]
         self.s.setReal([self.vr[n] for n in names], [float(v) for v in inputs.values()])
 
@@ -75,8 +74,9 @@ class Tire:
         self.s.enterInitializationMode()
         self.set(**inputs)
         # the rim then moves at constant speed and spin: its pose at each step's start
-        self.speed = inputs.get("rim__lin_vel__x", 0.0)
-        self.omega = inputs.get("rim__ang_vel__y", 0.0)
+        dotted = {k.replace("__", "."): v for k, v in inputs.items()}
+        self.speed = dotted.get("rim.lin_vel.x", 0.0)
+        self.omega = dotted.get("rim.ang_vel.y", 0.0)
         self.s.exitInitializationMode()
         return self
 

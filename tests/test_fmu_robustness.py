@@ -27,8 +27,8 @@ from tire_core.tire import build_tire  # noqa: E402
 MESH = {"mesh.n_around": 32, "mesh.n_across": 8}
 H = 1e-3
 
-# the FMU logger and its records are tests/test_fmu.py's
-from test_fmu import CALLBACKS, LOG  # noqa: E402
+# the FMU logger, its records and the instance wrapper are tests/test_fmu.py's
+from test_fmu import CALLBACKS, LOG, Tire  # noqa: E402
 
 
 def logged(text, status=3):
@@ -42,39 +42,12 @@ def z_rim():
     return -float(lowest_point(tire, inflate(tire, 2.5e5).state)[2]) - 0.015
 
 
-class Slave:
-    """One ShellTire instance on fmpy's FMU2Slave, addressed by variable names."""
-
-    def __init__(self, md, unzipdir, vr, name="tire", **params):
-        self.vr = vr
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir),
-                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.s.instantiate(callbacks=CALLBACKS, loggingOn=False)
-        self.s.setupExperiment(startTime=0.0)
-        self.t = 0.0
-        for k, v in dict(MESH, **params).items():
-            if isinstance(v, str):
-                self.s.setString([vr[k]], [v])
-            elif isinstance(v, int):
-                self.s.setInteger([vr[k]], [v])
-            else:
-                self.s.setReal([vr[k]], [float(v)])
-
-    def set(self, **inputs):
-        self.s.setReal([self.vr[k] for k in inputs], [float(v) for v in inputs.values()])
-
-    def get(self, *names):
-        return np.array(self.s.getReal([self.vr[n] for n in names]))
-
-    def init(self, **inputs):
-        self.s.enterInitializationMode()
-        self.set(**inputs)
-        self.s.exitInitializationMode()
-        self.speed = inputs.get("rim.lin_vel.x", 0.0)
-        return self
+class Slave(Tire):
+    """tests/test_fmu.py's Tire, stepping at 1 ms with the rim centre at x = speed t at
+    each step's start (no spin), and giving its serialized state."""
 
     def step(self, n=1):
-        """``n`` steps of 1 ms, the rim centre at x = speed t at each step's start."""
+        """``n`` steps of ``H``."""
         for _ in range(n):
             self.set(**{"rim.pos.x": self.speed * self.t})
             self.s.doStep(self.t, H)
@@ -215,33 +188,30 @@ def test_a_flipped_byte_anywhere_in_a_state_is_refused_with_the_checksum_named(m
     b.s.freeInstance()
 
 
-@pytest.mark.parametrize("name, index", [("X", (5, 2)), ("D", (17, 0)), ("V", (3, 1)), ("W", (40, 2)),
-                                         ("T", (8, 1, 0)), ("R", (2,))])
-def test_nan_in_a_state_array_is_refused_naming_array_and_index(md, unzipdir, vr, taken, name, index):
-    """A NaN with a valid checksum (a forged or buggy blob) is refused when the state is
-    deserialized, or at the latest when it is set, and never reaches fmi2DoStep."""
-    blob, _ = taken
-    bad = forge_array(blob, name, index, float("nan"))
+def refused(md, unzipdir, vr, bad, *messages):
+    """A fresh instance refuses the state ``bad`` with fmi2Error when it is deserialized,
+    or at the latest when it is set, and logs each of ``messages``."""
     b = Slave(md, unzipdir, vr, name="b")
     LOG.clear()
     with pytest.raises(FMICallException) as e:
         st = b.s.deSerializeFMUstate(bad)
         b.s.setFMUstate(st)
     assert e.value.status == 3
-    assert logged(f"{name}[{', '.join(map(str, index))}] = nan"), LOG
+    assert all(logged(m) for m in messages), (messages, LOG)
     b.s.freeInstance()
+
+
+@pytest.mark.parametrize("name, index", [("X", (5, 2)), ("D", (17, 0)), ("V", (3, 1)), ("W", (40, 2)),
+                                         ("T", (8, 1, 0)), ("R", (2,))])
+def test_nan_in_a_state_array_is_refused_naming_array_and_index(md, unzipdir, vr, taken, name, index):
+    """A NaN with a valid checksum (a forged or buggy blob) is refused when the state is
+    deserialized, or at the latest when it is set, and never reaches fmi2DoStep."""
+    refused(md, unzipdir, vr, forge_array(taken[0], name, index, float("nan")),
+            f"{name}[{', '.join(map(str, index))}] = nan")
 
 
 def test_a_state_whose_directors_are_not_unit_is_refused(md, unzipdir, vr, taken):
-    blob, _ = taken
-    bad = forge_array(blob, "D", (7, 2), 3.0)
-    b = Slave(md, unzipdir, vr, name="b")
-    LOG.clear()
-    with pytest.raises(FMICallException):
-        b.s.deSerializeFMUstate(bad)
-    assert logged("D[7]"), LOG
-    assert logged("unit"), LOG
-    b.s.freeInstance()
+    refused(md, unzipdir, vr, forge_array(taken[0], "D", (7, 2), 3.0), "D[7]", "unit")
 
 
 @pytest.mark.parametrize("name, value, message", [
@@ -249,19 +219,9 @@ def test_a_state_whose_directors_are_not_unit_is_refused(md, unzipdir, vr, taken
     ("rim.ang_vel.y", float("inf"), "rim.ang_vel.y = inf"),
 ])
 def test_a_non_finite_input_stored_in_a_state_is_refused(md, unzipdir, vr, taken, name, value, message):
-    blob, _ = taken
-
     def change(header):
         header["inputs"][name] = value
-    bad = forge_header(blob, change)
-    b = Slave(md, unzipdir, vr, name="b")
-    LOG.clear()
-    with pytest.raises(FMICallException) as e:
-        st = b.s.deSerializeFMUstate(bad)
-        b.s.setFMUstate(st)
-    assert e.value.status == 3
-    assert logged(message), LOG
-    b.s.freeInstance()
+    refused(md, unzipdir, vr, forge_header(taken[0], change), message)
 
 
 @pytest.mark.parametrize("params, message", [
