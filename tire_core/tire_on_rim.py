@@ -243,8 +243,8 @@ class TireOnRim:
         """Forget the integrator's factorization, so that the next step depends on its
         state alone (bit-identical after a state is restored)."""
         integ = self.integrator
-        reset = getattr(integ, "reset_factorization", None)
-        if reset is not None:
-            reset()
-        else:
+        forget = getattr(integ, "forget_factorization", None)
+        if forget is not None:
+            forget()
+        else:               # an integrator from before forget_factorization
             integ._lu = None
