@@ -857,20 +857,32 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 }
 
 /* The serialization of state as a new bytes reference, from the cache if it is for this state. */
-static fmi2Status serialize(Instance *inst, const char *fname, fmi2FMUstate FMUstate, PyObject **bytes)
+/* The serialized state as a new reference to a bytes object (*bytes) and its buffer
+ * (*buf, *len): the cached one if the size was asked for this state just before, else
+ * from the adapter.  On failure nothing is held and the status says so. */
+static fmi2Status serialize(Instance *inst, const char *fname, fmi2FMUstate FMUstate, PyObject **bytes,
+                            char **buf, Py_ssize *len)
 {
     *bytes = NULL;
+    fmi2Status st = fmi2OK;
     if (inst->ser_bytes != NULL && inst->ser_state == FMUstate) {
         *bytes = inst->ser_bytes;
         P.Py_IncRef(*bytes);
-        return fmi2OK;
+    } else {
+        PyObject *state = (PyObject *)FMUstate;
+        P.Py_IncRef(state);
+        st = call_adapter(inst, fname, "serialize_fmu_state", 1, make_args(1, state), bytes);
+        if (st >= fmi2Discard || *bytes == NULL) {
+            xdecref(bytes);
+            return st >= fmi2Discard ? st : fmi2Error;
+        }
     }
-    PyObject *state = (PyObject *)FMUstate;
-    P.Py_IncRef(state);
-    fmi2Status st = call_adapter(inst, fname, "serialize_fmu_state", 1, make_args(1, state), bytes);
-    if (st >= fmi2Discard || *bytes == NULL) {
+    *buf = NULL;
+    *len = 0;
+    if (P.PyBytes_AsStringAndSize(*bytes, buf, len) != 0) {
+        log_python_error(inst, fname);
         xdecref(bytes);
-        return st >= fmi2Discard ? st : fmi2Error;
+        return fmi2Error;
     }
     return st;
 }
@@ -882,15 +894,10 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     REQUIRE(FMUstate != NULL && owns_state(inst, FMUstate), "fmi2SerializedFMUstateSize",
             "FMUstate is not a (live) state of this instance");
     PyObject *bytes = NULL;
-    fmi2Status st = serialize(inst, "fmi2SerializedFMUstateSize", FMUstate, &bytes);
-    if (st >= fmi2Discard) LEAVE(st);
     char *buf = NULL;
     Py_ssize len = 0;
-    if (P.PyBytes_AsStringAndSize(bytes, &buf, &len) != 0) {
-        log_python_error(inst, "fmi2SerializedFMUstateSize");
-        xdecref(&bytes);
-        LEAVE(fmi2Error);
-    }
+    fmi2Status st = serialize(inst, "fmi2SerializedFMUstateSize", FMUstate, &bytes, &buf, &len);
+    if (st >= fmi2Discard) LEAVE(st);
     *size = (size_t)len;
     xdecref(&inst->ser_bytes);
     inst->ser_bytes = bytes; /* reference moves into the cache */
@@ -905,15 +912,10 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
             "FMUstate is not a (live) state of this instance");
     REQUIRE(serializedState != NULL || size == 0, "fmi2SerializeFMUstate", "buffer is NULL");
     PyObject *bytes = NULL;
-    fmi2Status st = serialize(inst, "fmi2SerializeFMUstate", FMUstate, &bytes);
-    if (st >= fmi2Discard) LEAVE(st);
     char *buf = NULL;
     Py_ssize len = 0;
-    if (P.PyBytes_AsStringAndSize(bytes, &buf, &len) != 0) {
-        log_python_error(inst, "fmi2SerializeFMUstate");
-        xdecref(&bytes);
-        LEAVE(fmi2Error);
-    }
+    fmi2Status st = serialize(inst, "fmi2SerializeFMUstate", FMUstate, &bytes, &buf, &len);
+    if (st >= fmi2Discard) LEAVE(st);
     if ((size_t)len > size) {
         log_fmt(inst, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes, the state needs %zu", size,
                 (size_t)len);
