@@ -138,19 +138,23 @@ def test_director_update_is_the_exponential_map():
 
 
 def test_direct_strain_kernel_matches_the_strain_forms(rng):
-    """_strains_direct (from the kinematic vectors) gives the strains and gradients of the
-    sparse forms C_k of tire_core.shape, which the kernels used before."""
-    from tire_core.element import NF, _strains, _strains_direct
+    """The kernels' strains and gradients (from the kinematic vectors) are those of the
+    sparse forms C_k of tire_core.shape: s_k = 1/2 X.C_k X - s0_k, B_k = C_k X."""
+    from tire_core.element import N_KIN, NF, _gradients, _kinematics, _strains
     from tire_core.shape import FORM_COLS, FORM_PTR, FORM_ROWS, FORM_VALS
     for _ in range(20):
         Xe = rng.normal(size=(8, 3))
         s0 = rng.normal(size=NF)
-        s1, B1 = np.empty(NF), np.empty((NF, 8, 3))
+        B1 = np.zeros((NF, 8, 3))
+        for k in range(NF):
+            for p in range(FORM_PTR[k], FORM_PTR[k + 1]):
+                B1[k, FORM_ROWS[p]] += FORM_VALS[p] * Xe[FORM_COLS[p]]
+        s1 = 0.5 * np.einsum("ac,kac->k", Xe, B1) - s0
+        kin = np.empty((N_KIN, 4, 3))
         s2, B2 = np.empty(NF), np.full((NF, 8, 3), np.nan)
-        _strains(Xe, s0, FORM_PTR, FORM_ROWS, FORM_COLS, FORM_VALS, s1, B1)
-        # want_B given (its default), so that the specialisation of the kernels' calls is
-        # reused, not one for the omitted argument compiled for this test alone
-        _strains_direct(Xe, s0, s2, B2, True)
+        _kinematics(Xe, kin)
+        _strains(kin, s0, s2)
+        _gradients(kin, B2)
         assert np.abs(s1 - s2).max() < 1e-14 and np.abs(B1 - B2).max() < 1e-14
 
 
@@ -182,31 +186,33 @@ def test_internal_force_is_reduced_consistently(rng):
 
 @pytest.mark.parametrize("model", _models(), ids=["cylinder-orthotropic", "sphere", "distorted-plate"])
 def test_force_only_step_kernel_matches_assemble_shell(model, rng):
-    """shell_force_step, the midpoint residual's force-only path, gives assemble_shell's
-    energy and round-off size bit for bit and its force to within that round-off size (it
-    sums in another order), with and without damping; the section stiffness it relies
-    on has no membrane-bending-shear coupling."""
-    from tire_core.element import assemble_shell, shell_force_step
+    """shell_force, the midpoint residual's force-only path, gives shell_assemble's
+    energy, round-off size and force bit for bit (the force and the round-off size come
+    from the same kernels), with and without damping, also through the argument-by-argument
+    wrappers assemble_shell and shell_force_step; the section stiffness it relies on has no
+    membrane-bending-shear coupling."""
+    from tire_core.element import assemble_shell, shell_assemble, shell_force, shell_force_step
     X0, D0, _ = random_state(model, rng)
     X1, D1, T1 = random_state(model, rng, rigid=False)
     X1 = X0 + 0.1 * (X1 - model.X0)
     E0 = element_strains(X0, D0, model.conn, model.s0)
     Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
+    ref = (model.conn, model.s0, model.Dw)
     for visc in (0.0, 0.7):
         f_a, n_a = np.zeros((model.n_nodes, 6)), np.zeros(1)
-        W_a = assemble_shell(Xm, Dm, T1, X1, D1, T1, model.conn, model.s0, E0, 0.5, visc, model.Dw,
-                             np.zeros((0, 20, 20), np.int64), f_a, np.zeros(0), False, n_a, False)
+        W_a = shell_assemble((Xm, Dm, T1), (X1, D1, T1), ref, E0, 0.5, visc, np.zeros((0, 20, 20), np.int64), f_a,
+                             np.zeros(0), n_a, False, False)
         f_b, n_b = np.zeros((model.n_nodes, 6)), np.zeros(1)
-        # every argument given (the defaults want_energy = want_noise = True and no end
-        # strains), as the integrator calls it: numba caches no specialisation with an
-        # omitted array default and would compile one anew in every process
-        W_b = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_b, n_b,
-                               True, True, np.zeros((0, 0)))
-        assert np.array_equal(n_a, n_b) and W_a == W_b
-        diff = float(np.linalg.norm(f_a - f_b))
-        assert 0.0 < np.sqrt(n_a[0]) and diff <= np.sqrt(n_a[0]), \
-            f"force differs by {diff:.3e}, round-off size {np.sqrt(n_a[0]):.3e}"
-        assert diff <= 1e-13 * np.linalg.norm(f_a)
+        W_b = shell_force((Xm, Dm), (X1, D1), ref, E0, 0.5, visc, f_b, n_b, True, True, np.zeros((0, 0)))
+        assert np.array_equal(n_a, n_b) and W_a == W_b and np.array_equal(f_a, f_b)
+        assert 0.0 < np.sqrt(n_a[0]) < 1e-13 * np.linalg.norm(f_a)
+        f_c, n_c = np.zeros((model.n_nodes, 6)), np.zeros(1)
+        W_c = assemble_shell(Xm, Dm, T1, X1, D1, T1, model.conn, model.s0, E0, 0.5, visc, model.Dw,
+                             np.zeros((0, 20, 20), np.int64), f_c, np.zeros(0), False, n_c, False)
+        f_d, n_d = np.zeros((model.n_nodes, 6)), np.zeros(1)
+        W_d = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_d, n_d)
+        assert W_c == W_d == W_a and np.array_equal(f_c, f_a) and np.array_equal(f_d, f_a)
+        assert np.array_equal(n_c, n_a) and np.array_equal(n_d, n_a)
     blocks = np.zeros((8, 8), bool)
     for lo, hi in ((0, 3), (3, 6), (6, 8)):
         blocks[lo:hi, lo:hi] = True

@@ -128,3 +128,26 @@ def test_inflated_cylinder_grows_by_the_hoop_formula(ends, factor):
     expect = factor * p * R ** 2 / (E * h)
     # the 32-gon is a little stiffer than the circle; 1 % covers it
     assert np.abs(r.mean() / expect - 1) < 0.01, f"{ends}: growth {r.mean():.4e} vs {expect:.4e}"
+
+
+def test_small_solve_matches_lapack():
+    """blocks.solve3, the hand-written 3x3 solve of the pressure's rigid-motion
+    projection, agrees with LAPACK's to round-off, also where it must pivot (a zero
+    leading entry) and for the point-inertia tensors it is used on; A and b stay as given."""
+    from tire_core.blocks import solve3
+    rng = np.random.default_rng(3)
+    cases = [rng.normal(size=(3, 3)) for _ in range(20)]
+    cases.append(np.array([[0.0, 2.0, 1.0], [1.0, 0.0, 3.0], [4.0, 1.0, 0.0]]))
+    for _ in range(5):
+        r = rng.normal(size=(50, 3))
+        cases.append(np.sum(r * r) * np.eye(3) - r.T @ r)
+    for A in cases:
+        b = rng.normal(size=3)
+        A0, b0 = A.copy(), b.copy()
+        x = np.empty(3)
+        solve3(A, b, x)
+        assert np.array_equal(A, A0) and np.array_equal(b, b0)
+        ref = np.linalg.solve(A, b)
+        assert np.abs(x - ref).max() <= 1e-12 * np.linalg.cond(A) * max(1.0, np.abs(ref).max())
+    with pytest.raises(ValueError):
+        solve3(np.zeros((3, 3)), np.ones(3), np.empty(3))

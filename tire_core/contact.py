@@ -21,6 +21,7 @@ The penalty ``eps`` is a contact pressure per unit penetration [Pa/m = N/m^3].
 import numpy as np
 from numba import njit
 
+from .blocks import add_block, clear, scatter
 from .errors import ModelError
 from .road import CLEAT, FLAT, GRID, RAMP, SINE, STEP, closest_point, make_road, road_eval
 from .shape import shape
@@ -64,91 +65,280 @@ def road_ceiling(road):
     return float(top) + 1e-6 * (1.0 + abs(float(top)))
 
 
+#: indices into the parameter array of :func:`assemble_contact` (float64, N_PAR)
+EPS, INV_DT, MU, V_REG, CN, KT, CEILING = range(7)
+N_PAR = 7
+#: friction laws inside the kernel
+_NO_FRICTION, _BRUSH, _VISCOUS = 0, 1, 2
+
+
+def contact_parameters(eps, inv_dt=0.0, mu=0.0, v_reg=0.05, cn=1.0, kt=0.0, ceiling=np.inf):
+    """The parameter array (N_PAR,) of :func:`assemble_contact`: penalty eps [N/m^3], 1/dt
+    [1/s] (0 in statics), friction coefficient mu, regularisation velocity v_reg [m/s] of
+    the viscous law, factor cn of the normal tangent (dX/dXb: 1 in statics, 1/2 at the
+    midpoint), tread stiffness kt [N/m^3] (> 0: brush law), road ceiling [m]."""
+    par = np.empty(N_PAR)
+    par[EPS], par[INV_DT], par[MU], par[V_REG], par[CN], par[KT], par[CEILING] = \
+        eps, inv_dt, mu, v_reg, cn, kt, ceiling
+    return par
+
+
 @njit(cache=True)
-def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, grid, pos, f6, data,
-                     want_tangent, stats, cp_out, Xa, Da, Xb, Db, inv_dt, mu, v_reg, cn, kt, H0, H1,
-                     ceiling=np.inf):
+def _surface_point(X, D, nodes, hh, Nk, chi):
+    """chi (3,) = sum_I N_I (phi_I + hh d_I), the outer surface at a contact point."""
+    for c in range(3):
+        acc = 0.0
+        for I in range(4):
+            acc += Nk[I] * (X[nodes[I], c] + hh * D[nodes[I], c])
+        chi[c] = acc
+
+
+@njit(cache=True)
+def _surface_motion(Xa, Da, Xb, Db, nodes, hh, Nk, dchi):
+    """dchi (3,) = chi_b - chi_a, the motion of a contact point over the step."""
+    for c in range(3):
+        acc = 0.0
+        for I in range(4):
+            acc += Nk[I] * ((Xb[nodes[I], c] + hh * Db[nodes[I], c]) - (Xa[nodes[I], c] + hh * Da[nodes[I], c]))
+        dchi[c] = acc
+
+
+@njit(cache=True)
+def _above(X, D, nodes, hh, ceiling):
+    """True if every nodal surface point of the element is above ``ceiling`` (then so is
+    every point of it: the shape functions are >= 0)."""
+    zlow = np.inf
+    for I in range(4):
+        zlow = min(zlow, X[nodes[I], 2] + hh * D[nodes[I], 2])
+    return zlow > ceiling
+
+
+@njit(cache=True)
+def _brush_trial(u0, dchi, n, tmp):
+    """The brush law's trial deflection: y = u0 + dchi into tmp[0], its part in the road's
+    tangent plane sv = P y into tmp[1] and its direction into tmp[2]; returns |sv|,
+    u0.n and y.n."""
+    y, sv, uh = tmp[0], tmp[1], tmp[2]
+    for c in range(3):
+        y[c] = u0[c] + dchi[c]
+    u0n = u0[0] * n[0] + u0[1] * n[1] + u0[2] * n[2]
+    yn = y[0] * n[0] + y[1] * n[1] + y[2] * n[2]
+    for c in range(3):
+        sv[c] = y[c] - yn * n[c]
+    ul = np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2])
+    for c in range(3):
+        uh[c] = sv[c] / ul if ul > 0.0 else 0.0
+    return ul, u0n, yn
+
+
+@njit(cache=True)
+def _brush_force(u0, dchi, n, ktw, cap, u1, ft, tmp):
+    """Brush law at one point: the end deflection u1 (3,) (the trial one, or mapped back
+    onto the Coulomb cap when sliding) and the friction force ft (3,) =
+    -ktw (P u0 + u1)/2, for the start deflection u0, the motion dchi, the road normal n,
+    the spring ktw = kt A [N/m] and the cap mu f_n / ktw [m]."""
+    ul, u0n, yn = _brush_trial(u0, dchi, n, tmp)
+    sliding = ul > cap
+    for c in range(3):
+        u1[c] = cap * tmp[2, c] if sliding else tmp[1, c]
+        ft[c] = -0.5 * ktw * (u0[c] - u0n * n[c] + u1[c])
+
+
+@njit(cache=True)
+def _brush_tangent(u0, dchi, n, Nm, ktw, cap, mwc, cn, Kc, tmp, dsd):
+    """Add -d f_t / d chi_b of :func:`_brush_force` to Kc (3, 3): u0p = P u0 and
+    u_tr = P y turn with the tangent plane (dn/dchi_b = cn Nm); sliding,
+    u1 = cap u_tr/|u_tr| with cap proportional to f_n (d f_n / d chi_b = -w cn n;
+    ``mwc = mu w cn``)."""
+    ul, u0n, yn = _brush_trial(u0, dchi, n, tmp)
+    y, uh = tmp[0], tmp[2]
+    for c in range(3):
+        u0N = u0[0] * Nm[0, c] + u0[1] * Nm[1, c] + u0[2] * Nm[2, c]
+        yN = y[0] * Nm[0, c] + y[1] * Nm[1, c] + y[2] * Nm[2, c]
+        for r in range(3):
+            Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
+            du0 = -cn * (u0n * Nm[r, c] + n[r] * u0N)
+            dsd[r, c] = Pt - cn * (yn * Nm[r, c] + n[r] * yN)     # d u_tr / d chi_b
+            Kc[r, c] += 0.5 * ktw * du0
+    sliding = ul > cap
+    for r in range(3):
+        for c in range(3):
+            if sliding:
+                acc = 0.0
+                for q in range(3):
+                    acc += ((1.0 if r == q else 0.0) - uh[r] * uh[q]) * dsd[q, c]
+                Kc[r, c] += 0.5 * ktw * cap / ul * acc - 0.5 * mwc * uh[r] * n[c]
+            else:
+                Kc[r, c] += 0.5 * ktw * dsd[r, c]
+
+
+@njit(cache=True)
+def _slip(dchi, inv_dt, n, v_reg, tmp):
+    """The slip rate v = dchi / dt into tmp[0], its tangential part s = (I - n n^T) v into
+    tmp[1]; returns the regularised speed sqrt(|s|^2 + v_reg^2)."""
+    v, sv = tmp[0], tmp[1]
+    for c in range(3):
+        sv[c] = dchi[c] * inv_dt
+        v[c] = sv[c]
+    sn = sv[0] * n[0] + sv[1] * n[1] + sv[2] * n[2]
+    for c in range(3):
+        sv[c] -= sn * n[c]
+    return np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2] + v_reg * v_reg)
+
+
+@njit(cache=True)
+def _viscous_force(dchi, inv_dt, n, mu, fn, v_reg, ft, tmp):
+    """Velocity-regularised Coulomb friction ft (3,) = -mu f_n s / sqrt(|s|^2 + v_reg^2)."""
+    den = _slip(dchi, inv_dt, n, v_reg, tmp)
+    for c in range(3):
+        ft[c] = -mu * fn * tmp[1, c] / den
+
+
+@njit(cache=True)
+def _viscous_tangent(dchi, inv_dt, n, Nm, mu, fn, w, cn, v_reg, Kc, tmp, dsd):
+    """Add -d f_t / d chi_b of :func:`_viscous_force` to Kc (3, 3): through the slip rate
+    v (1/dt), the turning tangent plane (dn, cn) and f_n (cn)."""
+    den = _slip(dchi, inv_dt, n, v_reg, tmp)
+    v, sv = tmp[0], tmp[1]
+    vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2]
+    for c in range(3):
+        vN = v[0] * Nm[0, c] + v[1] * Nm[1, c] + v[2] * Nm[2, c]
+        for r in range(3):
+            Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
+            dsd[r, c] = inv_dt * Pt - cn * (vn * Nm[r, c] + n[r] * vN)
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for q in range(3):
+                Jf = ((1.0 if r == q else 0.0) * den * den - sv[r] * sv[q]) / (den * den * den)
+                acc += Jf * dsd[q, c]
+            Kc[r, c] += mu * fn * acc - cn * mu * w * sv[r] / den * n[c]
+
+
+@njit(cache=True)
+def _normal_tangent(road, x, y, n, H, g, cw, Nm, Kc):
+    """The penalty's tangent Kc (3, 3) = cw (n n^T + g dn/dchi) and dn/dchi into Nm
+    (3, 3), at the closest road point (x, y) with normal n and the Hessian H (2, 2) of
+    its search, for the gap g < 0; ``cw = cn eps A``.
+
+    dn/dchi = (I - n n^T)/|m| [dm/dx, dm/dy] H^-1 [[1, 0, hx], [0, 1, hy]]."""
+    kind, prm, grid = road
+    _, hx, hy, hxx, hxy, hyy = road_eval(kind, prm, grid, x, y)
+    m = np.sqrt(1.0 + hx * hx + hy * hy)
+    det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+    Hi00, Hi01, Hi11 = H[1, 1] / det, -H[0, 1] / det, H[0, 0] / det
+    # A = [dm/dx, dm/dy] (3x2), dm/dx = (-hxx, -hxy, 0), dm/dy = (-hxy, -hyy, 0)
+    A00, A01, A10, A11 = -hxx, -hxy, -hxy, -hyy
+    # B = A H^-1 (3x2, third row zero)
+    B00 = A00 * Hi00 + A01 * Hi01
+    B01 = A00 * Hi01 + A01 * Hi11
+    B10 = A10 * Hi00 + A11 * Hi01
+    B11 = A10 * Hi01 + A11 * Hi11
+    # C = B J, J = [[1, 0, hx], [0, 1, hy]] (3x3, third row zero)
+    for c in range(3):
+        Jc0 = 1.0 if c == 0 else 0.0
+        Jc1 = 1.0 if c == 1 else 0.0
+        if c == 2:
+            Jc0, Jc1 = hx, hy
+        col0 = B00 * Jc0 + B01 * Jc1
+        col1 = B10 * Jc0 + B11 * Jc1
+        # (I - n n^T) [col0, col1, 0] / m
+        dn = n[0] * col0 + n[1] * col1
+        for r in range(3):
+            v = (col0 if r == 0 else (col1 if r == 1 else 0.0)) - n[r] * dn
+            Nm[r, c] = v / m
+            Kc[r, c] = cw * (n[r] * n[c] + g * v / m)
+
+
+@njit(cache=True)
+def _add_point_force(f6, nodes, Nk, hh, fn, n, ft):
+    """Spread the point force fn n + ft on chi to the nodes: on phi_I N_I, on d_I hh N_I."""
+    for I in range(4):
+        s = fn * Nk[I]
+        for c in range(3):
+            fc = s * n[c] + Nk[I] * ft[c]
+            f6[nodes[I], c] += fc
+            f6[nodes[I], 3 + c] += hh * fc
+
+
+@njit(cache=True)
+def _add_point_tangent(Ke, nodes, Nk, hh, T, TR, Kc, M):
+    """Add a point's Kc (3, 3) on chi to the element matrix Ke (20, 20): chi depends on
+    (phi_I, d_I) through N_I (I3, hh I3), so the nodal block is N_I N_J Kc (x)
+    [[1, hh], [hh, hh^2]], reduced with T (rows) and TR (columns)."""
+    for r in range(3):
+        for c in range(3):
+            k = Kc[r, c]
+            M[r, c] = k
+            M[r, 3 + c] = hh * k
+            M[3 + r, c] = hh * k
+            M[3 + r, 3 + c] = hh * hh * k
+    for I in range(4):
+        for J in range(4):
+            add_block(Ke, I, J, T[nodes[I]], TR[nodes[J]], Nk[I] * Nk[J], M)
+
+
+@njit(cache=True)
+def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, cp_out, H):
     """Add contact forces to f6 (nn, 6) and the reduced tangent (-d f_ext / d u) to data.
 
-    Normal contact is evaluated at (X, D).  With ``mu > 0`` and ``inv_dt > 0`` regularised
-    Coulomb friction acts too: the slip velocity of a point is ``(chi_b - chi_a) inv_dt``
-    projected on the road's tangent plane, and the friction force on the point is
-    ``-mu f_n s / sqrt(|s|^2 + v_reg^2)`` (a smooth Coulomb law: full sliding friction
-    above v_reg, viscous below).  The tangent is taken with respect to (Xb, Db): the
-    normal part times ``cn`` (``dX/dXb``: 1 in statics, 1/2 at the midpoint of a step).
+    Normal contact is evaluated at (X, D).  With ``mu > 0`` and ``inv_dt > 0`` friction
+    acts too, from the motion chi_b - chi_a of each point over the step: the brush law
+    (``kt > 0``, :func:`_brush_force`) or the velocity-regularised Coulomb law
+    (:func:`_viscous_force`).  The tangent is taken with respect to (Xb, Db): the normal
+    part times ``cn`` (``dX/dXb``: 1 in statics, 1/2 at the midpoint of a step).
 
     Parameters
     ----------
-    elems : (nc,) contact elements;  hhalf : (nc,) half thickness of each
-    cpN : (npt, 4) shape functions at the contact points
-    cpw : (nc, npt) reference area of each contact point [m^2]
-    stats : (4,) output: active points, total normal force [N], max penetration [m],
-            points whose closest-point iteration did not converge
+    cfg : (X, D, T, TR, Xa, Da, Xb, Db): the configuration of the normal contact, the
+        nodal bases (nn, 3, 2) of the director equations (rows) and of the director
+        unknowns (columns; the same in statics), the start and end of the step
+    geom : (conn, elems, hhalf, cpN, cpw): connectivity (ne, 4), contact elements (nc,),
+        their half thickness (nc,), the shape functions at the contact points (npt, 4),
+        the reference area of each point (nc, npt) [m^2]
+    road : (kind, params, grid) of :mod:`tire_core.road`
+    par : (N_PAR,) float64, :func:`contact_parameters`.  The ceiling is an upper bound of
+        the road height (:func:`road_ceiling`): an element whose nodal surface points are
+        all above it has no point in contact and is skipped (when no ``cp_out`` is
+        requested): the same result, fewer road evaluations.
+    pos : (ne, 20, 20) int64 data positions;  f6, data : outputs, accumulated
+    stats : (7,) output: active points, total normal force [N], max penetration [m],
+            points whose closest-point iteration did not converge, the friction force [N]
     cp_out : (nc, npt, 4) output: x, y of each point of the outer surface, its contact
              pressure eps * max(-g, 0) [Pa], and its gap g [m] (0 above the height field
              where no closest point is sought); or shape (0, 0, 4) for none
-    Xa, Da, Xb, Db : start and end configuration of the step (for the slip velocity)
-    inv_dt, mu, v_reg : 1/dt [1/s], friction coefficient [-], regularisation velocity [m/s]
-    cn : factor of the normal tangent
-    stats : also accumulates [4:7], the friction force components [N]
-    T, TR : (nn, 3, 2) nodal bases of the director equations (rows) and of the director
-        unknowns (columns); the same in statics
-    kt : tread stiffness per unit area [N/m^3]; > 0 selects the brush law for friction
-        (with ``mu > 0`` and ``inv_dt > 0``): the tread between the outer surface and the
-        road is a tangential spring whose deflection u (H0 at the start of the step, H1
-        at its end, (nc, npt, 3)) grows with the tangential motion chi_b - chi_a and is
-        capped at ``mu f_n / (kt A)`` (return mapping); the force is ``-kt A (u0 + u1)/2``,
-        the discrete gradient of the spring energy while the point sticks on a road
-        whose normal does not turn (flat ground).  H1 is zero
-        for the points out of contact.  With kt = 0 the velocity-regularised law above
-        acts, and H0, H1 may be empty.
-    ceiling : an upper bound of the road height (:func:`road_ceiling`).  The points of an
-        element are convex combinations of its nodal surface points (the shape functions
-        are >= 0), so an element whose nodes are all above it has no point in contact and
-        is skipped (when no ``cp_out`` is requested): the same result, fewer road
-        evaluations.
+    H : (H0, H1) the brush law's tread deflections (nc, npt, 3) at the start and the end
+        of the step (H1 is zero for the points out of contact); empty without it
     """
-    friction = mu > 0.0 and inv_dt > 0.0
-    brush = friction and kt > 0.0
-    if brush:
-        H1[:] = 0.0
-    yv = np.empty(3)
-    uh = np.empty(3)
-    sv = np.empty(3)
-    vraw = np.empty(3)
-    ft = np.empty(3)
-    Nm = np.empty((3, 3))
-    dsd = np.empty((3, 3))
+    X, D, T, TR, Xa, Da, Xb, Db = cfg
+    conn, elems, hhalf, cpN, cpw = geom
+    H0, H1 = H
+    eps, mu = par[EPS], par[MU]
+    law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
+    if law == _BRUSH:
+        for ie in range(H1.shape[0]):
+            clear(H1[ie])
     keep = cp_out.shape[0] > 0
-    npt = cpN.shape[0]
-    chi = np.empty(3)
-    Kc = np.empty((3, 3))
-    KT = np.empty((3, 2))
+    chi, dchi, ft = np.empty(3), np.empty(3), np.empty(3)
+    tmp, dsd, Nm, Kc = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    M = np.empty((6, 6))
+    Ke = np.zeros((20, 20))
     for ie in range(elems.shape[0]):
         e = elems[ie]
         nodes = conn[e]
         hh = hhalf[ie]
-        if not keep:
-            zlow = np.inf
-            for I in range(4):
-                zlow = min(zlow, X[nodes[I], 2] + hh * D[nodes[I], 2])
-            if zlow > ceiling:
-                continue
-        for k in range(npt):
-            for c in range(3):
-                acc = 0.0
-                for I in range(4):
-                    acc += cpN[k, I] * (X[nodes[I], c] + hh * D[nodes[I], c])
-                chi[c] = acc
+        if not keep and _above(X, D, nodes, hh, par[CEILING]):
+            continue
+        touched = False
+        for k in range(cpN.shape[0]):
+            Nk = cpN[k]
+            _surface_point(X, D, nodes, hh, Nk, chi)
             if keep:
-                cp_out[ie, k, 0] = chi[0]
-                cp_out[ie, k, 1] = chi[1]
-                cp_out[ie, k, 2] = 0.0
-                cp_out[ie, k, 3] = 0.0
+                cp_out[ie, k, 0], cp_out[ie, k, 1], cp_out[ie, k, 2], cp_out[ie, k, 3] = chi[0], chi[1], 0.0, 0.0
             # a point above the height field is out of contact: no closest point needed
-            if chi[2] > road_eval(kind, prm, grid, chi[0], chi[1])[0]:
+            if chi[2] > road_eval(road[0], road[1], road[2], chi[0], chi[1])[0]:
                 continue
-            x, y, g, n, H, ok = closest_point(kind, prm, grid, chi[0], chi[1], chi[2])
+            x, y, g, n, Hr, ok = closest_point(road[0], road[1], road[2], chi[0], chi[1], chi[2])
             if not ok:
                 stats[3] += 1.0
             if keep:
@@ -162,149 +352,30 @@ def assemble_contact(X, D, T, TR, conn, elems, hhalf, cpN, cpw, eps, kind, prm, 
             stats[0] += 1.0
             stats[1] += fn * n[2]
             stats[2] = max(stats[2], -g)
+            ft[0], ft[1], ft[2] = 0.0, 0.0, 0.0
+            ktw = par[KT] * cpw[ie, k]
+            cap = mu * fn / ktw if law == _BRUSH else 0.0
+            if law != _NO_FRICTION:
+                _surface_motion(Xa, Da, Xb, Db, nodes, hh, Nk, dchi)
+            if law == _BRUSH:
+                _brush_force(H0[ie, k], dchi, n, ktw, cap, H1[ie, k], ft, tmp)
+            elif law == _VISCOUS:
+                _viscous_force(dchi, par[INV_DT], n, mu, fn, par[V_REG], ft, tmp)
             for c in range(3):
-                ft[c] = 0.0
-            den = 1.0
-            if brush:
-                # trial deflection u_tr = P (u0 + chi_b - chi_a), P onto the road's tangent
-                # plane; sliding (|u_tr| > cap) maps it back onto the Coulomb cap
-                ktw = kt * cpw[ie, k]
-                for c in range(3):
-                    acc = 0.0
-                    for I in range(4):
-                        acc += cpN[k, I] * ((Xb[nodes[I], c] + hh * Db[nodes[I], c])
-                                            - (Xa[nodes[I], c] + hh * Da[nodes[I], c]))
-                    yv[c] = H0[ie, k, c] + acc
-                u0n = H0[ie, k, 0] * n[0] + H0[ie, k, 1] * n[1] + H0[ie, k, 2] * n[2]
-                yn = yv[0] * n[0] + yv[1] * n[1] + yv[2] * n[2]
-                for c in range(3):
-                    sv[c] = yv[c] - yn * n[c]
-                ul = np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2])
-                cap = mu * fn / ktw
-                sliding = ul > cap
-                for c in range(3):
-                    uh[c] = sv[c] / ul if ul > 0.0 else 0.0
-                    u1 = cap * uh[c] if sliding else sv[c]
-                    H1[ie, k, c] = u1
-                    ft[c] = -0.5 * ktw * (H0[ie, k, c] - u0n * n[c] + u1)
-                    stats[4 + c] += ft[c]
-            elif friction:
-                for c in range(3):
-                    acc = 0.0
-                    for I in range(4):
-                        acc += cpN[k, I] * ((Xb[nodes[I], c] + hh * Db[nodes[I], c])
-                                            - (Xa[nodes[I], c] + hh * Da[nodes[I], c]))
-                    sv[c] = acc * inv_dt
-                    vraw[c] = sv[c]
-                sn = sv[0] * n[0] + sv[1] * n[1] + sv[2] * n[2]
-                for c in range(3):
-                    sv[c] -= sn * n[c]
-                den = np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2] + v_reg * v_reg)
-                for c in range(3):
-                    ft[c] = -mu * fn * sv[c] / den
-                    stats[4 + c] += ft[c]
-            for I in range(4):
-                s = fn * cpN[k, I]
-                for c in range(3):
-                    fc = s * n[c] + cpN[k, I] * ft[c]
-                    f6[nodes[I], c] += fc
-                    f6[nodes[I], 3 + c] += hh * fc
+                stats[4 + c] += ft[c]
+            _add_point_force(f6, nodes, Nk, hh, fn, n, ft)
             if not want_tangent:
                 continue
-            # dn/dchi = (I - n n^T)/|m| [dm/dx, dm/dy] H^-1 [[1, 0, hx], [0, 1, hy]]
-            _, hx, hy, hxx, hxy, hyy = road_eval(kind, prm, grid, x, y)
-            m = np.sqrt(1.0 + hx * hx + hy * hy)
-            det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
-            Hi00, Hi01, Hi11 = H[1, 1] / det, -H[0, 1] / det, H[0, 0] / det
-            # A = [dm/dx, dm/dy] (3x2), dm/dx = (-hxx, -hxy, 0), dm/dy = (-hxy, -hyy, 0)
-            A00, A01, A10, A11 = -hxx, -hxy, -hxy, -hyy
-            # B = A H^-1 (3x2, third row zero)
-            B00 = A00 * Hi00 + A01 * Hi01
-            B01 = A00 * Hi01 + A01 * Hi11
-            B10 = A10 * Hi00 + A11 * Hi01
-            B11 = A10 * Hi01 + A11 * Hi11
-            # C = B J, J = [[1, 0, hx], [0, 1, hy]] (3x3, third row zero)
-            for c in range(3):
-                Jc0 = 1.0 if c == 0 else 0.0
-                Jc1 = 1.0 if c == 1 else 0.0
-                if c == 2:
-                    Jc0, Jc1 = hx, hy
-                col0 = B00 * Jc0 + B01 * Jc1
-                col1 = B10 * Jc0 + B11 * Jc1
-                # (I - n n^T) [col0, col1, 0] / m
-                dn = n[0] * col0 + n[1] * col1
-                for r in range(3):
-                    v = (col0 if r == 0 else (col1 if r == 1 else 0.0)) - n[r] * dn
-                    Nm[r, c] = v / m                       # dn/dchi
-                    Kc[r, c] = cn * w * (n[r] * n[c] + g * v / m)
-            if brush:
-                # -d f_t / d chi_b = kt A/2 (d u0p + d u1): u0p = P u0 and u_tr = P yv turn
-                # with the tangent plane (dn/dchi_b = cn Nm); sliding, u1 = cap u_tr/|u_tr|
-                # with cap proportional to f_n (d f_n / d chi_b = -w cn n)
-                for c in range(3):
-                    u0N = H0[ie, k, 0] * Nm[0, c] + H0[ie, k, 1] * Nm[1, c] + H0[ie, k, 2] * Nm[2, c]
-                    yN = yv[0] * Nm[0, c] + yv[1] * Nm[1, c] + yv[2] * Nm[2, c]
-                    for r in range(3):
-                        Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
-                        du0 = -cn * (u0n * Nm[r, c] + n[r] * u0N)
-                        dsd[r, c] = Pt - cn * (yn * Nm[r, c] + n[r] * yN)     # d u_tr / d chi_b
-                        Kc[r, c] += 0.5 * ktw * du0
-                for r in range(3):
-                    for c in range(3):
-                        if sliding:
-                            acc = 0.0
-                            for q in range(3):
-                                acc += ((1.0 if r == q else 0.0) - uh[r] * uh[q]) * dsd[q, c]
-                            Kc[r, c] += 0.5 * ktw * cap / ul * acc - 0.5 * mu * w * cn * uh[r] * n[c]
-                        else:
-                            Kc[r, c] += 0.5 * ktw * dsd[r, c]
-            elif friction:
-                # -d f_t / d chi_b, f_t = -mu f_n s/den with s = (I - n n^T) v:
-                # through the slip rate v (1/dt), the turning tangent plane (dn, cn) and
-                # f_n (cn)
-                vn = vraw[0] * n[0] + vraw[1] * n[1] + vraw[2] * n[2]
-                for c in range(3):
-                    vN = vraw[0] * Nm[0, c] + vraw[1] * Nm[1, c] + vraw[2] * Nm[2, c]
-                    for r in range(3):
-                        Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
-                        dsd[r, c] = inv_dt * Pt - cn * (vn * Nm[r, c] + n[r] * vN)
-                for r in range(3):
-                    for c in range(3):
-                        acc = 0.0
-                        for q in range(3):
-                            Jf = ((1.0 if r == q else 0.0) * den * den - sv[r] * sv[q]) / (den * den * den)
-                            acc += Jf * dsd[q, c]
-                        Kc[r, c] += mu * fn * acc - cn * mu * w * sv[r] / den * n[c]
-            pe = pos[e]
-            for I in range(4):
-                nI = nodes[I]
-                for J in range(4):
-                    nJ = nodes[J]
-                    s = cpN[k, I] * cpN[k, J]
-                    # Kc T_J (the unknowns' basis)
-                    for r in range(3):
-                        for j in range(2):
-                            KT[r, j] = Kc[r, 0] * TR[nJ, 0, j] + Kc[r, 1] * TR[nJ, 1, j] + Kc[r, 2] * TR[nJ, 2, j]
-                    for r in range(3):
-                        for c in range(3):
-                            p = pe[5 * I + r, 5 * J + c]
-                            if p >= 0:
-                                data[p] += s * Kc[r, c]
-                        for j in range(2):
-                            p = pe[5 * I + r, 5 * J + 3 + j]
-                            if p >= 0:
-                                data[p] += s * hh * KT[r, j]
-                    for i in range(2):
-                        for c in range(3):
-                            p = pe[5 * I + 3 + i, 5 * J + c]
-                            if p >= 0:
-                                data[p] += s * hh * (T[nI, 0, i] * Kc[0, c] + T[nI, 1, i] * Kc[1, c]
-                                                     + T[nI, 2, i] * Kc[2, c])
-                        for j in range(2):
-                            p = pe[5 * I + 3 + i, 5 * J + 3 + j]
-                            if p >= 0:
-                                data[p] += s * hh * hh * (T[nI, 0, i] * KT[0, j] + T[nI, 1, i] * KT[1, j]
-                                                          + T[nI, 2, i] * KT[2, j])
+            _normal_tangent(road, x, y, n, Hr, g, par[CN] * w, Nm, Kc)
+            if law == _BRUSH:
+                _brush_tangent(H0[ie, k], dchi, n, Nm, ktw, cap, mu * w * par[CN], par[CN], Kc, tmp, dsd)
+            elif law == _VISCOUS:
+                _viscous_tangent(dchi, par[INV_DT], n, Nm, mu, fn, w, par[CN], par[V_REG], Kc, tmp, dsd)
+            _add_point_tangent(Ke, nodes, Nk, hh, T, TR, Kc, M)
+            touched = True
+        if touched:
+            scatter(Ke, pos[e], data)
+            clear(Ke)
 
 
 class Contact:
@@ -411,9 +482,11 @@ class Contact:
                 H1 = np.zeros(shape) if H1 is None else H1.reshape(shape)
         if kt == 0.0:
             H0 = H1 = np.zeros((0, 0, 3))
-        assemble_contact(X, D, T, T if TR is None else TR, self.model.conn, self.elements, self.hhalf, self.cpN,
-                         self.cpw, self.penalty, r.kind, r.params, r.grid, pos, f6, data, want_tangent, self.stats,
-                         cp_out, Xa, Da, Xb, Db, inv_dt, mu, self.v_reg, cn, kt, H0, H1, road_ceiling(r))
+        par = contact_parameters(self.penalty, inv_dt, mu, self.v_reg, cn, kt, road_ceiling(r))
+        cfg = (X, D, T, T if TR is None else TR, Xa, Da, Xb, Db)
+        geom = (self.model.conn, self.elements, self.hhalf, self.cpN, self.cpw)
+        assemble_contact(cfg, geom, (r.kind, r.params, r.grid), par, pos, f6, data, bool(want_tangent), self.stats,
+                         cp_out, (H0, H1))
 
     def patch(self, X, D):
         """Contact points at a configuration: (x, y, pressure [Pa], gap [m]) of each, (n, 4).

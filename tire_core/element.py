@@ -15,6 +15,7 @@ Array shapes are noted next to each argument: ``ne`` elements, ``nn`` nodes,
 import numpy as np
 from numba import njit
 
+from .blocks import add_block, clear, scatter
 from .shape import (FORM_COLS, FORM_PTR, FORM_ROWS, FORM_VALS, N_GP, N_STRAIN,
                     XI_GAUSS, W_GAUSS, shape)
 
@@ -39,27 +40,8 @@ def _gather(X, D, nodes, Xe):
             Xe[4 + I, c] = D[nodes[I], c]
 
 
-@njit(cache=True)
-def _strains(Xe, s0e, ptr, rows, cols, vals, s, B):
-    """Strains s (NF,) and their gradients B (NF, 8, 3) at the slots Xe (8, 3)."""
-    for k in range(NF):
-        for a in range(8):
-            B[k, a, 0] = 0.0
-            B[k, a, 1] = 0.0
-            B[k, a, 2] = 0.0
-        for p in range(ptr[k], ptr[k + 1]):
-            a, b, v = rows[p], cols[p], vals[p]
-            B[k, a, 0] += v * Xe[b, 0]
-            B[k, a, 1] += v * Xe[b, 1]
-            B[k, a, 2] += v * Xe[b, 2]
-        e = 0.0
-        for a in range(8):
-            e += Xe[a, 0] * B[k, a, 0] + Xe[a, 1] * B[k, a, 1] + Xe[a, 2] * B[k, a, 2]
-        s[k] = 0.5 * e - s0e[k]
-
-
 def _direct_constants():
-    """Shape derivatives at the Gauss points and the shear tying data for _strains_direct."""
+    """Shape derivatives at the Gauss points and the shear tying data for the kernels."""
     dN = np.empty((N_GP, 2, 4))
     for g, (x1, x2) in enumerate(XI_GAUSS):
         _, d1, d2 = shape(x1, x2)
@@ -81,12 +63,18 @@ def _direct_constants():
 _DN, _TYN, _TYDN, _TYW = _direct_constants()
 
 
+#: rows of the kinematic vectors kin (N_KIN, 4, 3) of an element: rows g < N_GP hold
+#: a_1, a_2, d_,1, d_,2 at Gauss point g; row KIN_A the tangent vectors a = sum dN_t phi
+#: at the tying points A, C (along xi_1) and D, B (along xi_2), row KIN_D the directors
+#: d = sum N_t d there
+KIN_A, KIN_D = N_GP, N_GP + 1
+N_KIN = N_GP + 2
+
+
 @njit(cache=True)
-def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
-    """The kinematic vectors of an element into scratch arrays, and its strains s (NF,):
-    tying-point vectors at = sum dN_t phi, dtv = sum N_t d (4, 3) and their products
-    sh (4,), and per Gauss point kv (N_GP, 4, 3) = a_1, a_2, d_,1, d_,2."""
-    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
+def _kinematics(Xe, kin):
+    """The kinematic vectors kin (N_KIN, 4, 3) of the element slots Xe (8, 3)."""
+    dN, tyN, tydN = _DN, _TYN, _TYDN
     for t in range(4):
         for c in range(3):
             acc_a = 0.0
@@ -94,12 +82,9 @@ def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
             for I in range(4):
                 acc_a += tydN[t, I] * Xe[I, c]
                 acc_d += tyN[t, I] * Xe[4 + I, c]
-            at[t, c] = acc_a
-            dtv[t, c] = acc_d
-    for t in range(4):
-        sh[t] = at[t, 0] * dtv[t, 0] + at[t, 1] * dtv[t, 1] + at[t, 2] * dtv[t, 2]
+            kin[KIN_A, t, c] = acc_a
+            kin[KIN_D, t, c] = acc_d
     for g in range(N_GP):
-        o = N_STRAIN * g
         for c in range(3):
             x1 = 0.0
             x2 = 0.0
@@ -110,15 +95,29 @@ def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
                 x2 += dN[g, 1, I] * Xe[I, c]
                 y1 += dN[g, 0, I] * Xe[4 + I, c]
                 y2 += dN[g, 1, I] * Xe[4 + I, c]
-            kv[g, 0, c] = x1
-            kv[g, 1, c] = x2
-            kv[g, 2, c] = y1
-            kv[g, 3, c] = y2
-        a1 = kv[g, 0]
-        a2 = kv[g, 1]
-        d1 = kv[g, 2]
-        d2 = kv[g, 3]
-        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+            kin[g, 0, c] = x1
+            kin[g, 1, c] = x2
+            kin[g, 2, c] = y1
+            kin[g, 3, c] = y2
+
+
+@njit(cache=True)
+def _strains(kin, s0e, s):
+    """Strains s (NF,) from the kinematic vectors: membrane 1/2 a_a.a_b, bending
+    a_a.d_,b (symmetrised), transverse shear a.d interpolated from the tying points
+    (the ordering of :mod:`tire_core.shape`)."""
+    tyw = _TYW
+    at, dt = kin[KIN_A], kin[KIN_D]
+    sh0 = at[0, 0] * dt[0, 0] + at[0, 1] * dt[0, 1] + at[0, 2] * dt[0, 2]
+    sh1 = at[1, 0] * dt[1, 0] + at[1, 1] * dt[1, 1] + at[1, 2] * dt[1, 2]
+    sh2 = at[2, 0] * dt[2, 0] + at[2, 1] * dt[2, 1] + at[2, 2] * dt[2, 2]
+    sh3 = at[3, 0] * dt[3, 0] + at[3, 1] * dt[3, 1] + at[3, 2] * dt[3, 2]
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        a1 = kin[g, 0]
+        a2 = kin[g, 1]
+        d1 = kin[g, 2]
+        d2 = kin[g, 3]
         a11 = a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2]
         a22 = a2[0] * a2[0] + a2[1] * a2[1] + a2[2] * a2[2]
         a12 = a1[0] * a2[0] + a1[1] * a2[1] + a1[2] * a2[2]
@@ -131,34 +130,27 @@ def _kinematics(Xe, s0e, at, dtv, sh, kv, s):
         s[o + 3] = k11 - s0e[o + 3]
         s[o + 4] = k22 - s0e[o + 4]
         s[o + 5] = k12 - s0e[o + 5]
-        s[o + 6] = wA * sh[0] + wC * sh[1] - s0e[o + 6]
-        s[o + 7] = wD * sh[2] + wB * sh[3] - s0e[o + 7]
+        s[o + 6] = tyw[g, 0] * sh0 + tyw[g, 1] * sh1 - s0e[o + 6]
+        s[o + 7] = tyw[g, 2] * sh2 + tyw[g, 3] * sh3 - s0e[o + 7]
 
 
 @njit(cache=True)
-def _strains_direct(Xe, s0e, s, B, want_B=True):
-    """What :func:`_strains` computes, from the kinematic vectors of each Gauss point
-    (the gradients B only if ``want_B``).
+def _gradients(kin, B):
+    """Strain gradients B (NF, 8, 3), ``B_k = C_k X``, from the kinematic vectors.
 
     The forms C_k of :mod:`tire_core.shape` are outer products of shape-function vectors
     (membrane ``1/2 a_a.a_b``, bending ``a_a.d_,b``, tying-point shear ``a.d``), so
-    ``B_k = C_k X`` are those vectors times the base vectors a_1, a_2, d_,1, d_,2 (and
-    a, d at the tying points): no sparse loop over the 704 form entries.
+    B_k are those vectors times the base vectors a_1, a_2, d_,1, d_,2 (and a, d at the
+    tying points): no sparse loop over the 704 form entries.
     """
     dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
-    at = np.empty((4, 3))
-    dt = np.empty((4, 3))
-    sh = np.empty(4)
-    kv = np.empty((N_GP, 4, 3))
-    _kinematics(Xe, s0e, at, dt, sh, kv, s)
-    if not want_B:
-        return
+    at, dt = kin[KIN_A], kin[KIN_D]
     for g in range(N_GP):
         o = N_STRAIN * g
-        a1 = kv[g, 0]
-        a2 = kv[g, 1]
-        d1 = kv[g, 2]
-        d2 = kv[g, 3]
+        a1 = kin[g, 0]
+        a2 = kin[g, 1]
+        d1 = kin[g, 2]
+        d2 = kin[g, 3]
         wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
         for I in range(4):
             u1 = dN[g, 0, I]
@@ -228,12 +220,11 @@ def element_strains(X, D, conn, s0):
     ne = conn.shape[0]
     out = np.empty((ne, NF))
     Xe = np.empty((8, 3))
-    B = np.empty((NF, 8, 3))
-    s = np.empty(NF)
+    kin = np.empty((N_KIN, 4, 3))
     for e in range(ne):
         _gather(X, D, conn[e], Xe)
-        _strains_direct(Xe, s0[e], s, B, False)
-        out[e] = s
+        _kinematics(Xe, kin)
+        _strains(kin, s0[e], out[e])
     return out
 
 
@@ -256,7 +247,10 @@ def element_force_tangent(Xe, s0e, Dwe):
     s = np.empty(NF)
     S = np.empty(NF)
     B = np.empty((NF, 8, 3))
-    _strains_direct(Xe, s0e, s, B)
+    kin = np.empty((N_KIN, 4, 3))
+    _kinematics(Xe, kin)
+    _strains(kin, s0e, s)
+    _gradients(kin, B)
     W = _stresses(s, Dwe, S)
     f = np.zeros(24)
     K = np.zeros((24, 24))
@@ -266,7 +260,8 @@ def element_force_tangent(Xe, s0e, Dwe):
             for c in range(3):
                 Bf[k, _slot_dof(a, c)] = B[k, a, c]
     for k in range(NF):
-        f += S[k] * Bf[k]
+        for i in range(24):
+            f[i] += S[k] * Bf[k, i]
         for p in range(FORM_PTR[k], FORM_PTR[k + 1]):
             a, b, v = FORM_ROWS[p], FORM_COLS[p], FORM_VALS[p]
             for c in range(3):
@@ -277,167 +272,150 @@ def element_force_tangent(Xe, s0e, Dwe):
             for j in range(N_STRAIN):
                 dij = Dwe[g, i, j]
                 if dij != 0.0:
-                    K += dij * np.outer(Bf[o + i], Bf[o + j])
+                    for p in range(24):
+                        for q in range(24):
+                            K[p, q] += dij * (Bf[o + i, p] * Bf[o + j, q])
     return W, f, K
 
 
 @njit(cache=True)
-def _kin_vectors(Xe, at, dtv, kv):
-    """The kinematic vectors of :func:`_kinematics` without the strains (same arithmetic)."""
-    dN, tyN, tydN = _DN, _TYN, _TYDN
-    for t in range(4):
-        for c in range(3):
-            acc_a = 0.0
-            acc_d = 0.0
-            for I in range(4):
-                acc_a += tydN[t, I] * Xe[I, c]
-                acc_d += tyN[t, I] * Xe[4 + I, c]
-            at[t, c] = acc_a
-            dtv[t, c] = acc_d
-    for g in range(N_GP):
-        for c in range(3):
-            x1 = 0.0
-            x2 = 0.0
-            y1 = 0.0
-            y2 = 0.0
-            for I in range(4):
-                x1 += dN[g, 0, I] * Xe[I, c]
-                x2 += dN[g, 1, I] * Xe[I, c]
-                y1 += dN[g, 0, I] * Xe[4 + I, c]
-                y2 += dN[g, 1, I] * Xe[4 + I, c]
-            kv[g, 0, c] = x1
-            kv[g, 1, c] = x2
-            kv[g, 2, c] = y1
-            kv[g, 3, c] = y2
-
-
-@njit(cache=True)
-def _force_noise(kv, at, dtv, s, s0e, Dwe):
-    """The round-off size term of one element, ``sum_k |D| |1/2 X.C_k X| |B_k|`` with
-    |B_k| the largest entry of the strain gradient (see :func:`assemble_shell`)."""
-    dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
-    bk = np.empty(N_STRAIN)
+def _force_noise(B, s, s0e, Dwe):
+    """The round-off size of one element's force, ``sum_k |D| |1/2 X.C_k X| |B_k|``
+    (before the factor eps), with |B_k| the largest entry of the strain gradient B
+    (NF, 8, 3) and s (NF,) the strains of the stress (see :func:`shell_assemble`)."""
     ne2 = 0.0
     for g in range(N_GP):
         o = N_STRAIN * g
-        a1 = kv[g, 0]
-        a2 = kv[g, 1]
-        d1 = kv[g, 2]
-        d2 = kv[g, 3]
-        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
-        for i in range(N_STRAIN):
-            bk[i] = 0.0
-        for I in range(4):
-            u1 = dN[g, 0, I]
-            u2 = dN[g, 1, I]
-            for c in range(3):
-                bk[0] = max(bk[0], abs(u1 * a1[c]))
-                bk[1] = max(bk[1], abs(u2 * a2[c]))
-                bk[2] = max(bk[2], abs(u1 * a2[c] + u2 * a1[c]))
-                bk[3] = max(bk[3], abs(u1 * d1[c]), abs(u1 * a1[c]))
-                bk[4] = max(bk[4], abs(u2 * d2[c]), abs(u2 * a2[c]))
-                bk[5] = max(bk[5], abs(u1 * d2[c] + u2 * d1[c]), abs(u2 * a1[c] + u1 * a2[c]))
-                bk[6] = max(bk[6], abs(wA * tydN[0, I] * dtv[0, c] + wC * tydN[1, I] * dtv[1, c]),
-                            abs(wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]))
-                bk[7] = max(bk[7], abs(wD * tydN[2, I] * dtv[2, c] + wB * tydN[3, I] * dtv[3, c]),
-                            abs(wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]))
         for i in range(N_STRAIN):
             sa = 0.0
             for j in range(N_STRAIN):
                 sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
-            ne2 += sa * bk[i]
+            bmax = 0.0
+            for a in range(8):
+                for c in range(3):
+                    bmax = max(bmax, abs(B[o + i, a, c]))
+            ne2 += sa * bmax
     return ne2
 
 
 @njit(cache=True)
-def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True,
-                     s_out=np.zeros((0, 0))):
-    """The force-only path of :func:`assemble_shell` with ``same = False`` (the midpoint
-    rule's residual): the same force to round-off, and the same energy and round-off
-    size bit for bit, without the tangent work and with no allocation per element.
+def _blend(s, s_prev_e, aa, bb):
+    """The strains of the stress in place: ``s = aa s + bb s_prev`` (see
+    :func:`shell_assemble`: aa = a + visc, bb = 1 - a - visc)."""
+    for k in range(NF):
+        s[k] = aa * s[k] + bb * s_prev_e[k]
 
-    The strain gradients B are never formed.  Their entries are shape-function values
-    times the kinematic vectors (a_1, a_2, d_,1, d_,2 at each Gauss point, a and d at the
-    tying points), so ``f = sum_k S_k B_k`` is gathered per Gauss point into four stress
-    vectors, e.g. ``P_1 = S_11 a_1 + S_12 a_2 + M_11 d_,1 + M_12 d_,2`` for the phi slots
-    along dN/dxi_1, and the tying-point shear into four scalars, before the shape
-    functions spread them to the nodes: a quarter of the multiplications of ``S_k B_k``.
-    The section stiffness Dw must have no coupling between its membrane, bending and
-    shear blocks (as :func:`reference_data` builds it).
 
-    Arguments as for :func:`assemble_shell`; returns the strain energy at q_R, or 0 with
-    ``want_energy`` False.  With ``want_noise`` False the round-off size is not added to
-    ``noise`` (the Newton loop estimates it once per step).  ``s_out`` (ne, NF), if not
-    empty, receives the strains at q_R (those of :func:`element_strains`, bit for bit).
-    """
+@njit(cache=True)
+def _add_force(kin, S, nodes, P, f6):
+    """Add the element force ``f = sum_k S_k B_k`` to f6 (nn, 6), with the stress
+    resultants S (NF,) and the kinematic vectors kin of the strain gradients.
+
+    B is not formed.  Its entries are shape-function values times the kinematic vectors,
+    so the force is gathered per Gauss point into four stress vectors P (N_GP, 4, 3),
+    e.g. ``P_1 = S_11 a_1 + S_12 a_2 + M_11 d_,1 + M_12 d_,2`` for the phi slots along
+    dN/dxi_1, and the tying-point shear into four scalars, before the shape functions
+    spread them to the nodes: a quarter of the multiplications of ``S_k B_k``."""
     dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
-    ne = conn.shape[0]
-    keep = s_out.shape[0] == ne
+    at, dtv = kin[KIN_A], kin[KIN_D]
+    sA = 0.0
+    sC = 0.0
+    sD = 0.0
+    sB = 0.0
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        n11, n22, n12 = S[o], S[o + 1], S[o + 2]
+        m11, m22, m12 = S[o + 3], S[o + 4], S[o + 5]
+        for c in range(3):
+            a1 = kin[g, 0, c]
+            a2 = kin[g, 1, c]
+            d1 = kin[g, 2, c]
+            d2 = kin[g, 3, c]
+            P[g, 0, c] = n11 * a1 + n12 * a2 + m11 * d1 + m12 * d2
+            P[g, 1, c] = n22 * a2 + n12 * a1 + m22 * d2 + m12 * d1
+            P[g, 2, c] = m11 * a1 + m12 * a2
+            P[g, 3, c] = m22 * a2 + m12 * a1
+        sA += tyw[g, 0] * S[o + 6]
+        sC += tyw[g, 1] * S[o + 6]
+        sD += tyw[g, 2] * S[o + 7]
+        sB += tyw[g, 3] * S[o + 7]
+    for I in range(4):
+        n = nodes[I]
+        tA, tC, tD, tB = sA * tydN[0, I], sC * tydN[1, I], sD * tydN[2, I], sB * tydN[3, I]
+        uA, uC, uD, uB = sA * tyN[0, I], sC * tyN[1, I], sD * tyN[2, I], sB * tyN[3, I]
+        for c in range(3):
+            fp = tA * dtv[0, c] + tC * dtv[1, c] + tD * dtv[2, c] + tB * dtv[3, c]
+            fd = uA * at[0, c] + uC * at[1, c] + uD * at[2, c] + uB * at[3, c]
+            for g in range(N_GP):
+                u1 = dN[g, 0, I]
+                u2 = dN[g, 1, I]
+                fp += u1 * P[g, 0, c] + u2 * P[g, 1, c]
+                fd += u1 * P[g, 2, c] + u2 * P[g, 3, c]
+            f6[n, c] += fp
+            f6[n, 3 + c] += fd
+
+
+@njit(cache=True)
+def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out):
+    """The force-only path of :func:`shell_assemble` with ``same = False`` (the midpoint
+    rule's residual): the same force, energy and round-off size bit for bit, without the
+    tangent work and with no allocation per element.
+
+    Parameters
+    ----------
+    L, R : (X, D) the configurations of the strain gradients and of the strains
+    ref, s_prev, a, visc, f6, noise : as for :func:`shell_assemble`
+    want_energy : bool, False: return 0 (the strain energy is not evaluated)
+    want_noise : bool, False: the round-off size is not added to ``noise`` (the Newton
+        loop estimates it once per step)
+    s_out : (ne, NF), or empty: if not empty, receives the strains at q_R (those of
+        :func:`element_strains`, bit for bit)
+
+    Returns
+    -------
+    W : float, strain energy at q_R (or 0)
+    """
+    XL, DL = L
+    XR, DR = R
+    conn, s0, Dw = ref
+    keep = s_out.shape[0] == conn.shape[0]
     Xe = np.empty((8, 3))
     s = np.empty(NF)
     S = np.empty(NF)
-    at = np.empty((4, 3))
-    dtv = np.empty((4, 3))
-    sh = np.empty(4)
-    kv = np.empty((N_GP, 4, 3))
-    P = np.empty((N_GP, 4, 3))      # per Gauss point: P_1, P_2 (phi slots), Q_1, Q_2 (d slots)
-    aa = a + visc
-    bb = 1.0 - a - visc
+    kin = np.empty((N_KIN, 4, 3))
+    B = np.empty((NF, 8, 3))
+    P = np.empty((N_GP, 4, 3))
     Wtot = 0.0
-    for e in range(ne):
+    for e in range(conn.shape[0]):
         nodes = conn[e]
-        s0e = s0[e]
-        Dwe = Dw[e]
         _gather(XR, DR, nodes, Xe)
-        _kinematics(Xe, s0e, at, dtv, sh, kv, s)
+        _kinematics(Xe, kin)
+        _strains(kin, s0[e], s)
         if keep:
             for k in range(NF):
                 s_out[e, k] = s[k]
         if want_energy:
-            Wtot += _stresses(s, Dwe, S)
-        for k in range(NF):
-            s[k] = aa * s[k] + bb * s_prev[e, k]
-        _stresses(s, Dwe, S)
+            Wtot += _stresses(s, Dw[e], S)
+        _blend(s, s_prev[e], a + visc, 1.0 - a - visc)
+        _stresses(s, Dw[e], S)
         _gather(XL, DL, nodes, Xe)
-        _kin_vectors(Xe, at, dtv, kv)
+        _kinematics(Xe, kin)
         if want_noise:
-            noise[0] += (2.2e-16 * _force_noise(kv, at, dtv, s, s0e, Dwe)) ** 2
-        sA = 0.0
-        sC = 0.0
-        sD = 0.0
-        sB = 0.0
-        for g in range(N_GP):
-            o = N_STRAIN * g
-            n11, n22, n12 = S[o], S[o + 1], S[o + 2]
-            m11, m22, m12 = S[o + 3], S[o + 4], S[o + 5]
-            for c in range(3):
-                a1 = kv[g, 0, c]
-                a2 = kv[g, 1, c]
-                d1 = kv[g, 2, c]
-                d2 = kv[g, 3, c]
-                P[g, 0, c] = n11 * a1 + n12 * a2 + m11 * d1 + m12 * d2
-                P[g, 1, c] = n22 * a2 + n12 * a1 + m22 * d2 + m12 * d1
-                P[g, 2, c] = m11 * a1 + m12 * a2
-                P[g, 3, c] = m22 * a2 + m12 * a1
-            sA += tyw[g, 0] * S[o + 6]
-            sC += tyw[g, 1] * S[o + 6]
-            sD += tyw[g, 2] * S[o + 7]
-            sB += tyw[g, 3] * S[o + 7]
-        for I in range(4):
-            n = nodes[I]
-            tA, tC, tD, tB = sA * tydN[0, I], sC * tydN[1, I], sD * tydN[2, I], sB * tydN[3, I]
-            uA, uC, uD, uB = sA * tyN[0, I], sC * tyN[1, I], sD * tyN[2, I], sB * tyN[3, I]
-            for c in range(3):
-                fp = tA * dtv[0, c] + tC * dtv[1, c] + tD * dtv[2, c] + tB * dtv[3, c]
-                fd = uA * at[0, c] + uC * at[1, c] + uD * at[2, c] + uB * at[3, c]
-                for g in range(N_GP):
-                    u1 = dN[g, 0, I]
-                    u2 = dN[g, 1, I]
-                    fp += u1 * P[g, 0, c] + u2 * P[g, 1, c]
-                    fd += u1 * P[g, 2, c] + u2 * P[g, 3, c]
-                f6[n, c] += fp
-                f6[n, 3 + c] += fd
+            _gradients(kin, B)
+            noise[0] += (2.2e-16 * _force_noise(B, s, s0[e], Dw[e])) ** 2
+        _add_force(kin, S, nodes, P, f6)
     return Wtot
+
+
+_NO_STRAINS = np.zeros((0, 0))
+
+
+def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True,
+                     s_out=None):
+    """:func:`shell_force` with its arguments one by one (the former kernel's signature,
+    kept for its callers); ``s_out`` None: no strains returned."""
+    return shell_force((XL, DL), (XR, DR), (conn, s0, Dw), s_prev, float(a), float(visc), f6, noise,
+                       bool(want_energy), bool(want_noise), _NO_STRAINS if s_out is None else s_out)
 
 
 @njit(cache=True)
@@ -455,7 +433,74 @@ def _reduce_gradients(B, nodes, T, Br):
 
 
 @njit(cache=True)
-def assemble_shell(XL, DL, TL, XR, DR, TR, conn, s0, s_prev, a, visc, Dw, pos, f6, data, want_tangent, noise, same):
+def _material_tangent(Br, BrL, Dwe, c, same, DB, K):
+    """K (20, 20) = c sum_g BrL_g^T Dwe_g Br_g, the material part of the reduced tangent
+    (symmetric when ``same``, BrL = Br: its upper triangle is computed and mirrored)."""
+    clear(K)
+    for g in range(N_GP):
+        o = N_STRAIN * g
+        for i in range(N_STRAIN):
+            for j in range(20):
+                acc = 0.0
+                for l in range(N_STRAIN):
+                    acc += Dwe[g, i, l] * Br[o + l, j]
+                DB[i, j] = c * acc
+        if same:        # upper triangle only (a loop bound that varies defeats vectorisation)
+            for i in range(20):
+                for j in range(i, 20):
+                    acc = 0.0
+                    for l in range(N_STRAIN):
+                        acc += Br[o + l, i] * DB[l, j]
+                    K[i, j] += acc
+        else:
+            for i in range(20):
+                for j in range(20):
+                    acc = 0.0
+                    for l in range(N_STRAIN):
+                        acc += BrL[o + l, i] * DB[l, j]
+                    K[i, j] += acc
+    if same:
+        for i in range(20):
+            for j in range(i + 1, 20):
+                K[j, i] = K[i, j]
+
+
+@njit(cache=True)
+def _geometric_tangent(S, a, nodes, TL, TR, G, M, K):
+    """Add the geometric part ``a sum_k S_k C_k (x) I3`` of the tangent to K (20, 20),
+    reduced with the left and right nodal bases.  G (8, 8) and M (6, 6) are scratch; M
+    is zero off the diagonals of its 3x3 blocks."""
+    clear(G)
+    for k in range(NF):
+        for p in range(FORM_PTR[k], FORM_PTR[k + 1]):
+            G[FORM_ROWS[p], FORM_COLS[p]] += a * S[k] * FORM_VALS[p]
+    for I in range(4):
+        for J in range(4):
+            for c in range(3):
+                M[c, c] = G[I, J]
+                M[c, 3 + c] = G[I, 4 + J]
+                M[3 + c, c] = G[4 + I, J]
+                M[3 + c, 3 + c] = G[4 + I, 4 + J]
+            add_block(K, I, J, TL[nodes[I]], TR[nodes[J]], 1.0, M)
+
+
+@njit(cache=True)
+def _element_tangent(B, BL, S, Dwe, nodes, TL, TR, a, c, same, work):
+    """The reduced element tangent into ``work[5]`` (K, 20x20): material part
+    ``c BrL^T D Br`` (c = a + visc) and geometric part, from the strain gradients B at
+    q_R and BL at q_L (ignored when ``same``).  work: (Br, BrL, DB, G, M, K) scratch."""
+    Br, BrL, DB, G, M, K = work
+    _reduce_gradients(B, nodes, TR, Br)
+    if same:
+        BrL = Br
+    else:
+        _reduce_gradients(BL, nodes, TL, BrL)
+    _material_tangent(Br, BrL, Dwe, c, same, DB, K)
+    _geometric_tangent(S, a, nodes, TL, TR, G, M, K)
+
+
+@njit(cache=True)
+def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangent, same):
     """Assemble internal force (6 unknowns per node) and the reduced tangent.
 
     One kernel for statics and for the modified midpoint rule (DESIGN.md points 1, 6):
@@ -478,145 +523,68 @@ def assemble_shell(XL, DL, TL, XR, DR, TR, conn, s0, s_prev, a, visc, Dw, pos, f
 
     Parameters
     ----------
-    XL, DL, TL : (nn, 3), (nn, 3), (nn, 3, 2) the configuration of the strain gradients
-    XR, DR, TR : the configuration solved for
-    conn : (ne, 4) int64
-    s0 : (ne, NF) reference strains;  s_prev : (ne, NF) strains E_prev (unused if a == 1)
-    Dw : (ne, N_GP, 8, 8)
+    L, R : (X, D, T) with X, D (nn, 3) and T (nn, 3, 2): the configuration of the strain
+        gradients, and the one solved for
+    ref : (conn, s0, Dw): connectivity (ne, 4) int64, reference strains (ne, NF), section
+        stiffness (ne, N_GP, 8, 8)
+    s_prev : (ne, NF) strains E_prev (unused if a == 1);  a, visc : floats
     pos : (ne, 20, 20) int64, index into ``data`` of each reduced element entry, -1 to drop
     f6 : (nn, 6) output, accumulated (caller zeroes it)
     data : (nnz,) output, accumulated (caller zeroes it)
-    want_tangent : bool
-    same : bool, True when L and R are the same arrays and a == 1 (statics): the strains
-        are computed once and the symmetric material product is used
     noise : (1,) output, accumulated: the sum over elements of the squared round-off
         size of the element force, eps * sum_k |D| |1/2 X.C_k X| |B_k|.  The strains are
         small differences of quadratic forms of the positions, so the force cannot be
         computed more accurately than this; Newton's test uses it as a floor.
+    want_tangent : bool
+    same : bool, True when L and R are the same arrays and a == 1 (statics): the strains
+        are computed once and the symmetric material product is used
 
     Returns
     -------
     W : float, strain energy at q_R
     """
-    ne = conn.shape[0]
+    XL, DL, TL = L
+    XR, DR, TR = R
+    conn, s0, Dw = ref
     Xe = np.empty((8, 3))
     s = np.empty(NF)
-    sL = np.empty(NF)
     S = np.empty(NF)
-    B = np.empty((NF, 8, 3))
-    BL = np.empty((NF, 8, 3))
-    Br = np.empty((NF, 20))
-    BrL = np.empty((NF, 20))
-    DB = np.empty((N_STRAIN, 20))
-    G = np.empty((8, 8))
-    K = np.empty((20, 20))
+    kin, kinL = np.empty((N_KIN, 4, 3)), np.empty((N_KIN, 4, 3))
+    B, BL = np.empty((NF, 8, 3)), np.empty((NF, 8, 3))
+    P = np.empty((N_GP, 4, 3))
+    work = (np.empty((NF, 20)), np.empty((NF, 20)), np.empty((N_STRAIN, 20)), np.empty((8, 8)), np.zeros((6, 6)),
+            np.empty((20, 20)))
     Wtot = 0.0
-    for e in range(ne):
+    for e in range(conn.shape[0]):
         nodes = conn[e]
         _gather(XR, DR, nodes, Xe)
+        _kinematics(Xe, kin)
+        _strains(kin, s0[e], s)
         # (the gradients at q_R enter the tangent only, and the force too when L = R)
-        _strains_direct(Xe, s0[e], s, B, want_tangent or same)
+        if want_tangent or same:
+            _gradients(kin, B)
         Wtot += _stresses(s, Dw[e], S)
+        kL, BLe = kin, B
         if not same:
-            for k in range(NF):
-                s[k] = (a + visc) * s[k] + (1.0 - a - visc) * s_prev[e, k]
+            _blend(s, s_prev[e], a + visc, 1.0 - a - visc)
             _stresses(s, Dw[e], S)
             _gather(XL, DL, nodes, Xe)
-            _strains_direct(Xe, s0[e], sL, BL)
-        else:
-            BL = B
-        ne2 = 0.0
-        for g in range(N_GP):
-            o = N_STRAIN * g
-            for i in range(N_STRAIN):
-                sa = 0.0
-                for j in range(N_STRAIN):
-                    sa += abs(Dw[e, g, i, j]) * abs(s[o + j] + s0[e, o + j])
-                bmax = 0.0
-                for aa in range(8):
-                    for c in range(3):
-                        bmax = max(bmax, abs(BL[o + i, aa, c]))
-                ne2 += sa * bmax
-        noise[0] += (2.2e-16 * ne2) ** 2
-        for I in range(4):
-            n = nodes[I]
-            for c in range(3):
-                fp = 0.0
-                fd = 0.0
-                for k in range(NF):
-                    fp += S[k] * BL[k, I, c]
-                    fd += S[k] * BL[k, 4 + I, c]
-                f6[n, c] += fp
-                f6[n, 3 + c] += fd
-        if not want_tangent:
-            continue
-        _reduce_gradients(B, nodes, TR, Br)
-        if not same:
-            _reduce_gradients(BL, nodes, TL, BrL)
-        else:
-            BrL = Br
-        # material part, a sum_g BrL_g^T Dw_g Br_g (symmetric when L = R)
-        for i in range(20):
-            for j in range(20):
-                K[i, j] = 0.0
-        for g in range(N_GP):
-            o = N_STRAIN * g
-            for i in range(N_STRAIN):
-                for j in range(20):
-                    acc = 0.0
-                    for l in range(N_STRAIN):
-                        acc += Dw[e, g, i, l] * Br[o + l, j]
-                    DB[i, j] = (a + visc) * acc
-            if same:        # upper triangle only (a loop bound that varies defeats vectorisation)
-                for i in range(20):
-                    for j in range(i, 20):
-                        acc = 0.0
-                        for l in range(N_STRAIN):
-                            acc += Br[o + l, i] * DB[l, j]
-                        K[i, j] += acc
-            else:
-                for i in range(20):
-                    for j in range(20):
-                        acc = 0.0
-                        for l in range(N_STRAIN):
-                            acc += BrL[o + l, i] * DB[l, j]
-                        K[i, j] += acc
-        if same:
-            for i in range(20):
-                for j in range(i + 1, 20):
-                    K[j, i] = K[i, j]
-        # geometric part, a sum_k S_k C_k, reduced with the left and right nodal bases
-        for aa in range(8):
-            for b in range(8):
-                G[aa, b] = 0.0
-        for k in range(NF):
-            for p in range(FORM_PTR[k], FORM_PTR[k + 1]):
-                G[FORM_ROWS[p], FORM_COLS[p]] += a * S[k] * FORM_VALS[p]
-        for I in range(4):
-            nI = nodes[I]
-            for J in range(4):
-                nJ = nodes[J]
-                gpp = G[I, J]
-                gpd = G[I, 4 + J]
-                gdp = G[4 + I, J]
-                gdd = G[4 + I, 4 + J]
-                for c in range(3):
-                    K[5 * I + c, 5 * J + c] += gpp
-                for c in range(3):
-                    for j in range(2):
-                        K[5 * I + c, 5 * J + 3 + j] += gpd * TR[nJ, c, j]
-                        K[5 * I + 3 + j, 5 * J + c] += gdp * TL[nI, c, j]
-                for i in range(2):
-                    for j in range(2):
-                        tt = TL[nI, 0, i] * TR[nJ, 0, j] + TL[nI, 1, i] * TR[nJ, 1, j] + TL[nI, 2, i] * TR[nJ, 2, j]
-                        K[5 * I + 3 + i, 5 * J + 3 + j] += gdd * tt
-        pe = pos[e]
-        for i in range(20):
-            for j in range(20):
-                p = pe[i, j]
-                if p >= 0:
-                    data[p] += K[i, j]
+            _kinematics(Xe, kinL)
+            _gradients(kinL, BL)
+            kL, BLe = kinL, BL
+        noise[0] += (2.2e-16 * _force_noise(BLe, s, s0[e], Dw[e])) ** 2
+        _add_force(kL, S, nodes, P, f6)
+        if want_tangent:
+            _element_tangent(B, BLe, S, Dw[e], nodes, TL, TR, a, a + visc, same, work)
+            scatter(work[5], pos[e], data)
     return Wtot
+
+
+def assemble_shell(XL, DL, TL, XR, DR, TR, conn, s0, s_prev, a, visc, Dw, pos, f6, data, want_tangent, noise, same):
+    """:func:`shell_assemble` with its arguments one by one (the former kernel's
+    signature, kept for its callers)."""
+    return shell_assemble((XL, DL, TL), (XR, DR, TR), (conn, s0, Dw), s_prev, float(a), float(visc), pos, f6, data,
+                          noise, bool(want_tangent), bool(same))
 
 
 def reference_data(X0, D0, conn, thickness, Q, Gs, angle):

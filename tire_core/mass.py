@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
+from .blocks import add_block, clear, scatter
 from .shape import XI_GAUSS, shape
 
 _GN = np.array([shape(*x)[0] for x in XI_GAUSS])     # (4 gp, 4 nodes)
@@ -66,21 +67,16 @@ class MassMatrix:
 
 @njit(cache=True)
 def _mass_tangent(conn, me_phi, me_d, c, TL, TR, pos, data):
+    """Add ``c P_L^T M P_R`` element by element: the nodal block of M is
+    ``diag(M_phi,IJ I3, M_d,IJ I3)``."""
+    Ke = np.empty((20, 20))
+    M = np.zeros((6, 6))
     for e in range(conn.shape[0]):
-        pe = pos[e]
+        clear(Ke)
         for I in range(4):
-            nI = conn[e, I]
             for J in range(4):
-                nJ = conn[e, J]
-                mp = c * me_phi[e, I, J]
-                md = c * me_d[e, I, J]
                 for k in range(3):
-                    p = pe[5 * I + k, 5 * J + k]
-                    if p >= 0:
-                        data[p] += mp
-                for i in range(2):
-                    for j in range(2):
-                        p = pe[5 * I + 3 + i, 5 * J + 3 + j]
-                        if p >= 0:
-                            tt = TL[nI, 0, i] * TR[nJ, 0, j] + TL[nI, 1, i] * TR[nJ, 1, j] + TL[nI, 2, i] * TR[nJ, 2, j]
-                            data[p] += md * tt
+                    M[k, k] = me_phi[e, I, J]
+                    M[3 + k, 3 + k] = me_d[e, I, J]
+                add_block(Ke, I, J, TL[conn[e, I]], TR[conn[e, J]], c, M)
+        scatter(Ke, pos[e], data)

@@ -15,6 +15,7 @@ of eq. 21-22).
 import numpy as np
 from numba import njit
 
+from .blocks import solve3
 from .errors import ModelError
 from .shape import XI_GAUSS, shape
 
@@ -262,8 +263,9 @@ def _add_nonrigid_correction(Xm, Dx, nodes, miss, f6):
         for a in range(3):
             c[a] += Xm[nodes[i], a]
             dmean[a] += Dx[nodes[i], a]
-    c /= k
-    dmean /= k
+    for a in range(3):
+        c[a] /= k
+        dmean[a] /= k
     J = np.zeros((3, 3))
     L = np.zeros(3)
     dd = 0.0
@@ -283,7 +285,8 @@ def _add_nonrigid_correction(Xm, Dx, nodes, miss, f6):
         L[2] += r0 * d1 - r1 * d0
         dd += d0 * d0 + d1 * d1 + d2 * d2
     J[1, 0], J[2, 0], J[2, 1] = J[0, 1], J[0, 2], J[1, 2]
-    om = np.linalg.solve(J, L)
+    om = np.empty(3)
+    solve3(J, L, om)
     pd = np.empty((k, 3))
     nrm2 = 0.0
     for i in range(k):
