@@ -14,26 +14,22 @@ from pathlib import Path
 
 import numpy as np
 
-INPUTS = ("rim.pos.x", "rim.pos.y", "rim.pos.z", "rim.rot.e0", "rim.rot.e1", "rim.rot.e2", "rim.rot.e3",
-          "rim.lin_vel.x", "rim.lin_vel.y", "rim.lin_vel.z", "rim.ang_vel.x", "rim.ang_vel.y", "rim.ang_vel.z")
-REAL_OUTPUTS = ("rim.force.x", "rim.force.y", "rim.force.z", "rim.moment.x", "rim.moment.y", "rim.moment.z",
-                "contact.force.x", "contact.force.y", "contact.force.z", "tire.deflection", "energy.total",
-                "init.rim_height", "tire.unloaded_radius")
-INT_OUTPUTS = ("contact.points", "solver.iterations")
+from tire_core.interface import INPUTS, INTEGER_OUTPUTS, REAL_OUTPUTS, build_element, check_parameters, \
+    output_values
 
 
 class TireError(RuntimeError):
     """The tire refused a call with fmi2Error (or worse); the message is its log."""
 
 
-def _outputs(real, ints):
-    r = dict(zip(REAL_OUTPUTS, real))
-    return {"force": np.array([r["rim.force.x"], r["rim.force.y"], r["rim.force.z"]]),
-            "moment": np.array([r["rim.moment.x"], r["rim.moment.y"], r["rim.moment.z"]]),
-            "contact_force": np.array([r["contact.force.x"], r["contact.force.y"], r["contact.force.z"]]),
-            "deflection": r["tire.deflection"], "energy": r["energy.total"], "rim_height": r["init.rim_height"],
-            "unloaded_radius": r["tire.unloaded_radius"],
-            "contact_points": int(ints[0]), "iterations": int(ints[1])}
+def _outputs(v):
+    """The master's view of the tire's outputs, from ``{FMU output name: value}``."""
+    return {"force": np.array([v["rim.force.x"], v["rim.force.y"], v["rim.force.z"]]),
+            "moment": np.array([v["rim.moment.x"], v["rim.moment.y"], v["rim.moment.z"]]),
+            "contact_force": np.array([v["contact.force.x"], v["contact.force.y"], v["contact.force.z"]]),
+            "deflection": v["tire.deflection"], "energy": v["energy.total"], "rim_height": v["init.rim_height"],
+            "unloaded_radius": v["tire.unloaded_radius"],
+            "contact_points": int(v["contact.points"]), "iterations": int(v["solver.iterations"])}
 
 
 def unzip_cached(fmu_path, cache=None):
@@ -97,7 +93,7 @@ class FmuTire:
         self.parameters = dict(parameters or {})
         self._in = [self.vr[n] for n in INPUTS]
         self._out = [self.vr[n] for n in REAL_OUTPUTS]
-        self._iout = [self.vr[n] for n in INT_OUTPUTS]
+        self._iout = [self.vr[n] for n in INTEGER_OUTPUTS]
         self.wall = 0.0
 
     def _call(self, f, *a):
@@ -139,7 +135,9 @@ class FmuTire:
         return self._call(self.s.doStep, t, h) is not False
 
     def outputs(self):
-        return _outputs(self._call(self.s.getReal, self._out), self._call(self.s.getInteger, self._iout))
+        values = dict(zip(REAL_OUTPUTS, self._call(self.s.getReal, self._out)))
+        values.update(zip(INTEGER_OUTPUTS, self._call(self.s.getInteger, self._iout)))
+        return _outputs(values)
 
     def get_state(self):
         return self._call(self.s.getFMUstate)
@@ -164,35 +162,25 @@ class FmuTire:
 class DirectTire:
     """The force element called directly, with the FMU's interface (no FMI in between).
 
-    ``parameters`` take the FMU's names; the defaults are the FMU's.
+    ``parameters`` take the FMU's names and defaults (:mod:`tire_core.interface`); an
+    unknown name or a bad value is refused here, naming it.
     """
 
     def __init__(self, parameters=None):
         self.parameters = dict(parameters or {})
+        check_parameters(self.parameters)
         self.wall = 0.0
         self._inputs = None
         self.element = None
 
-    def _build(self):
-        from fmu.shelltire_slave import ShellTire
-        # the FMU's own parameter handling and road construction, without FMI
-        slave = ShellTire(instance_name="direct")
-        for k, v in self.parameters.items():
-            if k not in slave.par:
-                raise ValueError(f"unknown tire parameter {k!r}; known: {sorted(slave.par)}")
-            slave._set(slave.par, k, v)
-        return slave
-
     def initialize(self, position, quaternion, velocity, omega, t0=0.0, vertical_load=None):
         t = time.perf_counter()
-        slave = self._build()
+        params = dict(self.parameters)
         if vertical_load is not None:
-            slave.par["init.vertical_load"] = float(vertical_load)
-        slave.setup_experiment(t0)
-        for name, v in zip(INPUTS, np.concatenate([position, quaternion, velocity, omega])):
-            slave.inp[name] = float(v)
-        slave.exit_initialization_mode()
-        self.slave, self.element = slave, slave.element
+            params["init.vertical_load"] = float(vertical_load)
+        self.element = build_element(params)
+        load = params.get("init.vertical_load", 0.0)
+        self.element.initialize(position, quaternion, velocity, omega, t=t0, vertical_load=load if load > 0 else None)
         self.set_inputs(position, quaternion, velocity, omega)
         self._inputs[0][2] = self.element.initial_position[2]
         self.wall += time.perf_counter() - t
@@ -214,12 +202,7 @@ class DirectTire:
             self.wall += time.perf_counter() - w
 
     def outputs(self):
-        o = self.element.outputs
-        return {"force": o["force"].copy(), "moment": o["moment"].copy(), "contact_force": o["contact_force"].copy(),
-                "deflection": o["deflection"], "energy": o["kinetic"] + o["strain"] + o["pressure_potential"],
-                "rim_height": float(self.element.initial_position[2]), "contact_points": o["contact_points"],
-                "unloaded_radius": float(self.element.unloaded_radius),
-                "iterations": o["iterations"]}
+        return _outputs(output_values(self.element))
 
     def get_state(self):
         return self.element.get_state()

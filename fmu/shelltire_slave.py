@@ -155,105 +155,22 @@ class ShellTire(Fmi2Slave):
             _check_same_build(self.resources)
         self._stores = {}       # variable name -> the dict that holds it (inputs, parameters)
         self._start_time = 0.0
-        # -- inputs: the rim pose and velocities (global frame) --
-        self.inp = {"rim.pos.x": 0.0, "rim.pos.y": 0.0, "rim.pos.z": 0.30,
-                    "rim.rot.e0": 1.0, "rim.rot.e1": 0.0, "rim.rot.e2": 0.0, "rim.rot.e3": 0.0,
-                    "rim.lin_vel.x": 0.0, "rim.lin_vel.y": 0.0, "rim.lin_vel.z": 0.0,
-                    "rim.ang_vel.x": 0.0, "rim.ang_vel.y": 0.0, "rim.ang_vel.z": 0.0}
-        unit = {"pos": "m", "rot": "1", "lin_vel": "m/s", "ang_vel": "rad/s"}
-        what = {"pos": "rim centre position", "rot": "rim orientation, unit quaternion (scalar e0 first), component",
-                "lin_vel": "rim centre velocity", "ang_vel": "rim angular velocity"}
-        for name in self.inp:
-            _, group, comp = name.split(".")
-            self._reg(Real, name, _IN, f"{what[group]} {comp}, global frame [{unit[group]}]", self.inp,
-                      variability=Fmi2Variability.continuous)
-        # -- parameters --
-        self.par = {"inflation_pressure": 2.5e5, "tire.definition": "", "tire.size": "",
-                    "mesh.n_around": 48, "mesh.n_across": 10,
-                    "road.type": "flat", "road.z0": 0.0, "road.height": 0.010, "road.width": 0.020,
-                    "road.x": 1.0, "road.edge": 0.002, "road.amplitude": 0.01, "road.wavelength": 1.0,
-                    "road.phase": 0.0, "road.file": "",
-                    "friction": None, "contact.friction_model": "brush", "contact.tread_stiffness": None, "damping": None, "contact.penalty": None,
-                    "contact.points_per_edge": None,
-                    "solver.dt": None, "solver.rtol": None, "solver.max_iterations": 20,
-                    "solver.max_halvings": 4, "solver.max_rim_acceleration": None,
-                    "solver.max_rim_angular_acceleration": None, "rim.extrapolation": "second", "gravity": None,
-                    "init.vertical_load": 0.0}
-        from tire_core import force_element as fe
-        from tire_core.experiments import DEFAULT_PENALTY
-        from tire_core.rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, DEFAULT_RTOL
-        from tire_core.contact import DEFAULT_TREAD_STIFFNESS
-        self.par.update({"friction": DEFAULT_FRICTION, "contact.tread_stiffness": DEFAULT_TREAD_STIFFNESS,
-                         "damping": DEFAULT_DAMPING, "contact.penalty": DEFAULT_PENALTY,
-                         "contact.points_per_edge": fe.DEFAULT_DYNAMIC_CONTACT_POINTS, "solver.dt": fe.DEFAULT_STEP,
-                         "solver.rtol": DEFAULT_RTOL, "gravity": fe.STANDARD_GRAVITY,
-                         "solver.max_rim_acceleration": fe.MAX_RIM_ACCELERATION,
-                         "solver.max_rim_angular_acceleration": fe.MAX_RIM_ANGULAR_ACCELERATION})
-        P = self._param
-        P(Real, "inflation_pressure", "inflation pressure, gauge [Pa]")
-        P(String, "tire.definition", "tire definition TOML file; empty = the bundled 225/45 R17 [-]")
-        P(String, "tire.size", "tire size string such as '205/55 R16' applied to the definition; empty = "
-                               "the definition's own [-]")
-        P(Integer, "mesh.n_around", "elements around the circumference [-]")
-        P(Integer, "mesh.n_across", "elements across the section, bead to bead [-]")
-        P(String, "road.type", "road: flat, cleat, step, ramp, sine or profile (a CSV file x,h) [-]")
-        P(Real, "road.z0", "road base height [m]")
-        P(Real, "road.height", "cleat, step or ramp height [m]")
-        P(Real, "road.width", "cleat width along X [m]")
-        P(Real, "road.x", "cleat centre, step or ramp start along X [m]")
-        P(Real, "road.edge", "rounding length of cleat and step edges [m]")
-        P(Real, "road.amplitude", "sine road amplitude [m]")
-        P(Real, "road.wavelength", "sine road wavelength [m]; ramp length for a ramp [m]")
-        P(Real, "road.phase", "sine road phase [rad]")
-        P(String, "road.file", "profile road: CSV with columns x [m], h [m] at uniform x spacing [-]")
-        P(Real, "friction", "Coulomb friction coefficient tire-road [-]")
-        P(String, "contact.friction_model", "friction law: brush (tread as a tangential spring, capped by "
-                                            "Coulomb) or viscous (velocity-regularised Coulomb) [-]")
-        P(Real, "contact.tread_stiffness", "tangential stiffness of the tread per unit area, brush friction law "
-                                           "[N/m3]")
-        P(Real, "damping", "Kelvin-Voigt material damping time of the shell [s]")
-        P(Real, "contact.penalty", "contact pressure per unit penetration [N/m3]")
-        P(Integer, "contact.points_per_edge", "contact points per element edge [-]")
-        P(Real, "solver.dt", "largest internal time step [s]")
-        P(Real, "solver.rtol", "Newton tolerance relative to the force scale [-]")
-        P(Integer, "solver.max_iterations", "Newton iterations allowed per internal step [-]")
-        P(Integer, "solver.max_halvings", "halvings of a failing internal step before the step is discarded [-]")
-        P(Real, "solver.max_rim_acceleration", "largest rim acceleration with which a step absorbs a mismatch of "
-                                               "the inputs with the last step's extrapolation; a larger jump "
-                                               "of the rim inputs is refused (fmi2Error) [m/s2]")
-        P(Real, "solver.max_rim_angular_acceleration", "the same for the rim's rotation [rad/s2]")
-        P(String, "rim.extrapolation", "what the rim inputs of a step are: second = the rim's state at the "
-                                       "communication point, extrapolated to second order with the acceleration "
-                                       "from the last two velocity inputs; end = the rim's state at the end of "
-                                       "the step (a Gauss-Seidel master that has advanced the rim already) [-]")
-        P(Real, "init.vertical_load", "static vertical rim force to start from: the rim height is found at "
-                                      "initialization (output init.rim_height); 0 = start at the input rim.pos.z [N]")
-        P(Real, "gravity", "gravity on the tire's own mass along -Z [m/s2]")
-        # -- outputs --
-        self.out = {k: 0.0 for k in ("rim.force.x", "rim.force.y", "rim.force.z", "rim.moment.x", "rim.moment.y",
-                                     "rim.moment.z", "contact.force.x", "contact.force.y", "contact.force.z",
-                                     "tire.deflection", "energy.kinetic", "energy.strain", "energy.pressure",
-                                     "energy.total", "solver.init_time", "init.rim_height", "tire.unloaded_radius")}
-        self.out.update({"contact.points": 0, "solver.iterations": 0})
-        O = self._output
-        for c in "xyz":
-            O(Real, f"rim.force.{c}", f"force of the tire on the rim, {c}, global frame [N]")
-        for c in "xyz":
-            O(Real, f"rim.moment.{c}", f"moment of the tire on the rim about the rim centre, {c}, global frame [N.m]")
-        for c in "xyz":
-            O(Real, f"contact.force.{c}", f"total force of the road on the tire, {c}, global frame [N]")
-        O(Real, "tire.deflection", "unloaded outer radius minus the rim centre's height above the lowest point "
-                                   "of the tread [m]")
-        O(Integer, "contact.points", "contact points in contact at the end of the step [-]")
-        O(Integer, "solver.iterations", "Newton iterations in the last communication step [-]")
-        O(Real, "energy.kinetic", "kinetic energy of the tire [J]")
-        O(Real, "energy.strain", "strain energy of the tire [J]")
-        O(Real, "energy.pressure", "potential of the inflation pressure, -p V [J]")
-        O(Real, "energy.total", "kinetic + strain + pressure potential [J]")
-        O(Real, "init.rim_height", "rim centre height at the start: the input rim.pos.z, or the height "
-                                   "found for init.vertical_load; give it as rim.pos.z from then on [m]")
-        O(Real, "tire.unloaded_radius", "outer radius of the inflated tire, unloaded [m]")
-        O(Real, "solver.init_time", "wall time of the initialization (mesh, compile, inflate, press) [s]")
+        # every variable from tire_core's one table of them: name, type, causality, unit,
+        # default, description (and the setting a parameter sets)
+        from tire_core.interface import INPUT, OUTPUT, PARAMETER, VARIABLES, defaults
+        kinds = {"Real": Real, "Integer": Integer, "String": String}
+        self.inp, self.par = defaults(INPUT), defaults(PARAMETER)
+        self.out = {v.name: v.default for v in VARIABLES if v.causality == OUTPUT}
+        for v in VARIABLES:
+            kind = kinds[v.kind]
+            if v.causality == INPUT:
+                self._reg(kind, v.name, _IN, v.text, self.inp, variability=Fmi2Variability.continuous)
+            elif v.causality == PARAMETER:
+                self._reg(kind, v.name, _PAR, v.text, self.par, variability=Fmi2Variability.fixed)
+            else:
+                var = Fmi2Variability.continuous if kind is Real else Fmi2Variability.discrete
+                self.register_variable(kind(v.name, causality=_OUT, description=v.text, variability=var,
+                                            getter=lambda name=v.name: self.out[name]), nested=False)
         self.element = None
         self.initialized = False
 
@@ -264,14 +181,6 @@ class ShellTire(Fmi2Slave):
         self._stores[name] = store
         self.register_variable(kind(name, causality=causality, description=description,
                                     getter=lambda name=name: store[name], setter=setter, **kw), nested=False)
-
-    def _param(self, kind, name, description):
-        self._reg(kind, name, _PAR, description, self.par, variability=Fmi2Variability.fixed)
-
-    def _output(self, kind, name, description):
-        var = Fmi2Variability.continuous if kind is Real else Fmi2Variability.discrete
-        self.register_variable(kind(name, causality=_OUT, description=description, variability=var,
-                                    getter=lambda name=name: self.out[name]), nested=False)
 
     def _checked(self, store, name, v):
         """The value ``v`` for variable ``name`` as it would be stored; raises if refused."""
@@ -312,54 +221,20 @@ class ShellTire(Fmi2Slave):
         self._set_all(String, vrs, values)
 
     # -- life cycle ----------------------------------------------------------------------------
-    def _road(self):
-        from tire_core.road import Cleat, Flat, Ramp, Sine, Step
-        p = self.par
-        t = p["road.type"].strip().lower()
-        z0 = p["road.z0"]
-        if t == "flat":
-            return Flat(z0)
-        if t == "cleat":
-            return Cleat(p["road.height"], p["road.width"], x=p["road.x"], edge=p["road.edge"], z0=z0)
-        if t == "step":
-            return Step(p["road.height"], x=p["road.x"], edge=p["road.edge"], z0=z0)
-        if t == "ramp":
-            return Ramp(p["road.height"], x0=p["road.x"], x1=p["road.x"] + p["road.wavelength"], z0=z0)
-        if t == "sine":
-            return Sine(p["road.amplitude"], p["road.wavelength"], p["road.phase"], z0=z0)
-        if t == "profile":
-            return _profile_road(p["road.file"], z0)
-        raise ValueError(f"road.type = {p['road.type']!r} is not one of flat, cleat, step, ramp, sine, profile")
-
     def exit_initialization_mode(self):
         t0 = time.perf_counter()
-        from tire_core.force_element import TireForceElement
-        from tire_core.tire import build_tire
-        p = self.par
-        road = self._road()             # first: a bad road file fails before the mesh is built
-        tire = build_tire(p["tire.definition"] or self._bundled_definition(), size=p["tire.size"] or None,
-                          n_around=p["mesh.n_around"], n_across=p["mesh.n_across"])
-        self.element = TireForceElement(tire, p["inflation_pressure"], road=road, friction=p["friction"],
-                                        tread_stiffness=p["contact.tread_stiffness"],
-                                        friction_model=p["contact.friction_model"],
-                                        damping=p["damping"], penalty=p["contact.penalty"],
-                                        contact_points=p["contact.points_per_edge"], dt=p["solver.dt"],
-                                        gravity=p["gravity"], rtol=p["solver.rtol"],
-                                        max_iter=p["solver.max_iterations"], max_halvings=p["solver.max_halvings"],
-                                        max_rim_acceleration=p["solver.max_rim_acceleration"],
-                                        max_rim_angular_acceleration=p["solver.max_rim_angular_acceleration"],
-                                        rim_extrapolation=p["rim.extrapolation"])
-        load = p["init.vertical_load"]
+        from tire_core.interface import build_element
+        self.element = build_element(self.par, self._bundled_definition())
+        load = self.par["init.vertical_load"]
         self.element.initialize(*self._rim_inputs(), t=self._start_time,
                                 vertical_load=load if load > 0 else None)
-        self.out["init.rim_height"] = float(self.element.initial_position[2])
-        self.inp["rim.pos.z"] = self.out["init.rim_height"]
-        self.out["tire.unloaded_radius"] = float(self.element.unloaded_radius)
-        self._publish(self.element.outputs)
+        self.inp["rim.pos.z"] = float(self.element.initial_position[2])
+        self._publish()
         self.initialized = True
         self.out["solver.init_time"] = time.perf_counter() - t0
-        self.log(f"ShellTire initialized in {self.out['solver.init_time']:.1f} s: {tire.model.n_elements} elements, "
-                 f"{tire.model.n_dof} unknowns, static rim force z {self.out['rim.force.z']:.1f} N",
+        m = self.element.model
+        self.log(f"ShellTire initialized in {self.out['solver.init_time']:.1f} s: {m.n_elements} elements, "
+                 f"{m.n_dof} unknowns, static rim force z {self.out['rim.force.z']:.1f} N",
                  Fmi2Status.ok, "logAll")
 
     def _bundled_definition(self):
@@ -383,19 +258,9 @@ class ShellTire(Fmi2Slave):
                 [i["rim.lin_vel.x"], i["rim.lin_vel.y"], i["rim.lin_vel.z"]],
                 [i["rim.ang_vel.x"], i["rim.ang_vel.y"], i["rim.ang_vel.z"]])
 
-    def _publish(self, o):
-        out = self.out
-        for k, c in enumerate("xyz"):
-            out[f"rim.force.{c}"] = float(o["force"][k])
-            out[f"rim.moment.{c}"] = float(o["moment"][k])
-            out[f"contact.force.{c}"] = float(o["contact_force"][k])
-        out["tire.deflection"] = o["deflection"]
-        out["contact.points"] = int(o["contact_points"])
-        out["solver.iterations"] = int(o["iterations"])
-        out["energy.kinetic"] = o["kinetic"]
-        out["energy.strain"] = o["strain"]
-        out["energy.pressure"] = o["pressure_potential"]
-        out["energy.total"] = o["kinetic"] + o["strain"] + o["pressure_potential"]
+    def _publish(self):
+        from tire_core.interface import output_values
+        self.out.update(output_values(self.element))
 
     def do_step(self, current_time, step_size):
         from tire_core.errors import ConvergenceError
@@ -406,11 +271,11 @@ class ShellTire(Fmi2Slave):
             raise ValueError(f"do_step at t = {current_time!r} s, but the FMU is at t = {t!r} s; restore a state "
                              f"with fmi2SetFMUstate to go back")
         try:
-            o = self.element.advance(step_size, *self._rim_inputs())
+            self.element.advance(step_size, *self._rim_inputs())
         except ConvergenceError as exc:
             self.log(f"step discarded: {exc}", Fmi2Status.discard)
             return False
-        self._publish(o)
+        self._publish()
         return True
 
     # -- FMU state -------------------------------------------------------------------------------
@@ -438,7 +303,7 @@ class ShellTire(Fmi2Slave):
         if state.initialized:
             self._check_fits(state)
             self.element.set_state(state.element_state)
-            self._publish(self.element.outputs)
+            self._publish()
         else:
             params = self._known(state.parameters, self.par, "parameter")
             self.par.update({k: self._checked(self.par, k, v) for k, v in params.items()})
@@ -511,45 +376,3 @@ def _differences(stored, here):
         return f"{v:.10g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
     return [f"{k} {show(stored.get(k))} in the state, {show(here.get(k))} here"
             for k in sorted(set(stored) | set(here)) if stored.get(k) != here.get(k)]
-
-
-def _profile_road(path, z0):
-    """A longitudinal road profile from a CSV file of x [m], h [m] at uniform spacing.
-
-    Read line by line, so that a bad entry is named by its data row and file line."""
-    import numpy as np
-    from tire_core.road import Grid
-    if not path:
-        raise ValueError("road.type = 'profile' needs road.file, a CSV file with columns x [m], h [m]")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            lines = fh.readlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"road.file = {path!r} could not be read: {exc}") from None
-    rows = []
-    for line_no, line in enumerate(lines, 1):
-        text = line.split("#", 1)[0].strip()
-        if not text:
-            continue
-        cells = [c.strip() for c in text.split(",")]
-        where = f"road.file = {path!r}, row {len(rows) + 1} (line {line_no})"
-        if len(cells) < 2:
-            raise ValueError(f"{where}: {text!r} has {len(cells)} column(s); need x [m], h [m]")
-        try:
-            values = [float(c) for c in cells[:2]]
-        except ValueError:
-            raise ValueError(f"{where}: {text!r} is not two numbers x [m], h [m]") from None
-        for col, (label, v) in enumerate(zip(("x", "h"), values), 1):
-            if not math.isfinite(v):
-                raise ValueError(f"{where}, column {col} ({label}): {label} = {v!r}; every x and h must be a "
-                                 f"finite number")
-        rows.append(values)
-    data = np.array(rows, float).reshape(-1, 2)
-    if data.shape[0] < 4:
-        raise ValueError(f"road.file = {path!r}: need at least 4 rows of x, h; got {data.shape[0]}")
-    x, h = data[:, 0], data[:, 1]
-    dx = np.diff(x)
-    if np.any(dx <= 0) or np.ptp(dx) > 1e-6 * dx.mean():
-        raise ValueError(f"road.file = {path!r}: x must increase at uniform spacing (spacing "
-                         f"{dx.min():.6g}..{dx.max():.6g} m)")
-    return Grid(x[0], -1.5, float(dx.mean()), 1.0, h + z0)

@@ -72,6 +72,9 @@ def test_every_package_imports_only_the_layers_below_it():
                 continue
             if _layer(target) not in ALLOWED[layer] and top not in ALLOWED[layer]:
                 bad.append(f"{path.relative_to(ROOT)}:{line} ({layer}) imports {target}")
+            if layer == "cosim" and _layer(target) == "fmu" and target != "fmu.build":
+                bad.append(f"{path.relative_to(ROOT)}:{line} (cosim) imports {target}: only fmu.build, to build "
+                           f"the FMU; the FMU's variables and the direct tire are tire_core.interface's")
     assert seen == set(ALLOWED), seen
     assert not bad, "imports across the layers:\n" + "\n".join(bad)
 

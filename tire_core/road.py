@@ -9,7 +9,8 @@ the numba contact kernel evaluates any road with one function, :func:`road_eval`
 * :class:`Step` -- a smoothed step of height H; :class:`Ramp` -- a smoothed ramp;
 * :class:`Sine` -- h = A sin(2 pi x / wavelength + phase);
 * :class:`Grid` -- heights sampled on a regular (x, y) grid, interpolated by cubic
-  B-splines (C2), for measured profiles.
+  B-splines (C2), for measured profiles; :func:`profile` reads a longitudinal profile
+  (a CSV file of x, h) into one.
 
 :func:`closest_point` is the Newton iteration of eq. (15) for the road point nearest to a
 point in space.
@@ -302,9 +303,54 @@ def closest_point(kind, prm, grid, px, py, pz):
     return x, y, g, n, H, ok
 
 
+def profile(file, z0=0.0):
+    """A longitudinal road profile from a CSV file of x [m], h [m] at uniform x spacing,
+    as a :class:`Grid` (the same heights across the road); ``z0`` is added to h.
+
+    Read line by line (``#`` starts a comment), so that a bad entry is named by its
+    data row, file line and column."""
+    if not file:
+        raise ModelError("a profile road needs a file: a CSV file with columns x [m], h [m]")
+    try:
+        with open(file, encoding="utf-8") as fh:
+            lines = fh.readlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"road file {str(file)!r} could not be read: {exc}") from None
+    rows = []
+    for line_no, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        cells = [c.strip() for c in text.split(",")]
+        where = f"road file {str(file)!r}, row {len(rows) + 1} (line {line_no})"
+        if len(cells) < 2:
+            raise ModelError(f"{where}: {text!r} has {len(cells)} column(s); need x [m], h [m]")
+        try:
+            values = [float(c) for c in cells[:2]]
+        except ValueError:
+            raise ModelError(f"{where}: {text!r} is not two numbers x [m], h [m]") from None
+        for col, (label, v) in enumerate(zip(("x", "h"), values), 1):
+            if not np.isfinite(v):
+                raise ModelError(f"{where}, column {col} ({label}): {label} = {v!r}; every x and h must be a "
+                                 f"finite number")
+        rows.append(values)
+    data = np.array(rows, float).reshape(-1, 2)
+    if data.shape[0] < 4:
+        raise ModelError(f"road file {str(file)!r}: need at least 4 rows of x, h; got {data.shape[0]}")
+    x, h = data[:, 0], data[:, 1]
+    dx = np.diff(x)
+    if np.any(dx <= 0) or np.ptp(dx) > 1e-6 * dx.mean():
+        raise ModelError(f"road file {str(file)!r}: x must increase at uniform spacing (spacing "
+                         f"{dx.min():.6g}..{dx.max():.6g} m)")
+    return Grid(x[0], -1.5, float(dx.mean()), 1.0, h + _check("z0", z0))
+
+
 def make_road(spec):
-    """A road from a dict such as ``{"type": "cleat", "height": 0.01, "width": 0.02}``."""
-    kinds = {"flat": Flat, "cleat": Cleat, "step": Step, "ramp": Ramp, "sine": Sine, "grid": Grid}
+    """A road from a dict such as ``{"type": "cleat", "height": 0.01, "width": 0.02}``:
+    the type is a class's name in lower case (flat, cleat, step, ramp, sine, grid) or
+    ``profile`` (:func:`profile`: ``{"type": "profile", "file": "road.csv"}``), the
+    other entries its arguments."""
+    kinds = {"flat": Flat, "cleat": Cleat, "step": Step, "ramp": Ramp, "sine": Sine, "grid": Grid, "profile": profile}
     if isinstance(spec, Road):
         return spec
     if not isinstance(spec, dict) or "type" not in spec:
