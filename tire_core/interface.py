@@ -59,9 +59,14 @@ def _inputs():
     return out
 
 
-def _parameters():
-    S = FMU_NAMES           # FMU parameter name -> setting
-    P = [
+def _xyz(name, kind, unit, text):
+    return [(f"{name}.{c}", kind, unit, text.format(c=c)) for c in "xyz"]
+
+
+#: the parameters, then the outputs: (name, type, unit, description[, default]); a
+#: parameter without a default sets the tire_core setting of settings.FMU_NAMES and has
+#: its default
+_PARAMETERS = [
         ("inflation_pressure", REAL, "Pa", "inflation pressure, gauge"),
         ("tire.definition", STRING, "-", "tire definition TOML file; empty = the bundled 225/45 R17", ""),
         ("tire.size", STRING, "-", "tire size string such as '205/55 R16' applied to the definition; empty = "
@@ -104,27 +109,9 @@ def _parameters():
                                           "initialization (output init.rim_height); 0 = start at the input "
                                           "rim.pos.z", 0.0),
         ("gravity", REAL, "m/s2", "gravity on the tire's own mass along -Z"),
-    ]
-    out = []
-    for name, kind, unit, text, *default in P:
-        setting = S.get(name)
-        if setting is None and not default:
-            raise AssertionError(f"FMU parameter {name} has neither a default nor a setting")
-        value = _settings_default(setting) if setting else default[0]
-        out.append(Variable(name, kind, PARAMETER, unit, text, value, setting))
-    return out
-
-
-def _outputs():
-    O = []
-    for c in "xyz":
-        O.append((f"rim.force.{c}", REAL, "N", f"force of the tire on the rim, {c}, global frame"))
-    for c in "xyz":
-        O.append((f"rim.moment.{c}", REAL, "N.m", f"moment of the tire on the rim about the rim centre, {c}, "
-                                                  f"global frame"))
-    for c in "xyz":
-        O.append((f"contact.force.{c}", REAL, "N", f"total force of the road on the tire, {c}, global frame"))
-    O += [
+] + [None] + _xyz("rim.force", REAL, "N", "force of the tire on the rim, {c}, global frame") + _xyz(
+    "rim.moment", REAL, "N.m", "moment of the tire on the rim about the rim centre, {c}, global frame") + _xyz(
+    "contact.force", REAL, "N", "total force of the road on the tire, {c}, global frame") + [
         ("tire.deflection", REAL, "m", "unloaded outer radius minus the rim centre's height above the lowest "
                                        "point of the tread"),
         ("contact.points", INTEGER, "-", "contact points in contact at the end of the step"),
@@ -137,12 +124,31 @@ def _outputs():
                                        "found for init.vertical_load; give it as rim.pos.z from then on"),
         ("tire.unloaded_radius", REAL, "m", "outer radius of the inflated tire, unloaded"),
         ("solver.init_time", REAL, "s", "wall time of the initialization (mesh, compile, inflate, press)"),
-    ]
-    return [Variable(n, k, OUTPUT, u, t, 0 if k == INTEGER else 0.0) for n, k, u, t in O]
+]
+
+
+def _parameters_and_outputs():
+    out, causality = [], PARAMETER
+    for row in _PARAMETERS:
+        if row is None:             # the outputs follow
+            causality = OUTPUT
+            continue
+        name, kind, unit, text, *default = row
+        setting = FMU_NAMES.get(name) if causality == PARAMETER else None
+        if causality == OUTPUT:
+            value = 0 if kind == INTEGER else 0.0
+        elif setting:
+            value = _settings_default(setting)
+        elif default:
+            value = default[0]
+        else:
+            raise AssertionError(f"FMU parameter {name} has neither a default nor a setting")
+        out.append(Variable(name, kind, causality, unit, text, value, setting))
+    return out
 
 
 #: every FMU variable, inputs, parameters and outputs, in the FMU's order
-VARIABLES = tuple(_inputs() + _parameters() + _outputs())
+VARIABLES = tuple(_inputs() + _parameters_and_outputs())
 BY_NAME = {v.name: v for v in VARIABLES}
 INPUTS = tuple(v.name for v in VARIABLES if v.causality == INPUT)
 PARAMETERS = tuple(v.name for v in VARIABLES if v.causality == PARAMETER)
