@@ -149,3 +149,116 @@ def test_a_tire_on_a_held_rim_balances_its_weight_by_the_rim_force(small_tire):
     assert abs(-m * G * t - impulse - P) < 0.01 * m * G * t, \
         f"momentum {P:.4g} N s, gravity {-m * G * t:.4g}, rim impulse on the tire {-impulse:.4g}"
     assert impulse < -0.5 * m * G * t * 0.1, "the rim carries more than the beads' weight once the tire sags"
+
+
+# -- the one Newton loop (issue 14): why it stops, and its policies -----------------------------
+from tire_core.director import nodal_bases  # noqa: E402
+from tire_core import newton  # noqa: E402
+
+
+class _Cubic(newton.NewtonProblem):
+    """x^3 = c at the three translations of one node (the director stays): Newton's
+    iteration converges quadratically from x = 1; ``wrong`` turns the correction round."""
+
+    def __init__(self, c, wrong=False, singular=False, fresh=True):
+        self.c = np.asarray(c, float)
+        self.free_flat, self.n_nodes, self.size, self.where = np.arange(3), 1, 1.0, "the cubic"
+        self.wrong, self.singular, self.fresh = wrong, singular, fresh
+        self.calls = {"rejected": 0, "failed": 0, "accepted": 0}
+
+    def evaluate(self, s):
+        rf = s.X[0] ** 3 - self.c
+        return newton.Evaluation(rf, float(np.linalg.norm(rf)), float(np.linalg.norm(self.c)))
+
+    def converged(self, s, ev):
+        return ev.rn <= 1e-12 * ev.scale
+
+    def direction(self, s, ev):
+        if self.singular:
+            raise newton.SolveFailed("singular on purpose")
+        du = -ev.rf / (3.0 * s.X[0] ** 2)
+        fresh, self.fresh = self.fresh, True     # the first correction from a "reused" tangent
+        return (-du if self.wrong else du), fresh
+
+    def accepted(self, alpha, du, ev, ev_new):
+        self.calls["accepted"] += 1
+
+    def rejected(self):
+        self.calls["rejected"] += 1
+        self.wrong = False
+
+    def failed(self):
+        self.calls["failed"] += 1
+
+
+def _one_node(x=1.0):
+    D = np.array([[0.0, 0.0, 1.0]])
+    return newton.State(np.full((1, 3), x), D, nodal_bases(D))
+
+
+def test_newton_loop_converges_and_leaves_its_start_alone():
+    start = _one_node()
+    r = newton.solve(_Cubic([8.0, 27.0, 1.0]), start, 20)
+    assert r.converged and r.status == newton.CONVERGED and r.message == "converged"
+    assert np.allclose(r.state.X, [[2.0, 3.0, 1.0]], rtol=1e-12)
+    assert 4 <= r.iterations <= 8 and len(r.residuals) == r.iterations + 1
+    assert np.all(start.X == 1.0), "the start state was modified"
+
+
+@pytest.mark.parametrize("case, status, words", [
+    (dict(c=[1.5, 1.2, 1.0], max_iter=2), newton.MAX_ITERATIONS, "no convergence in 2 iterations (the cubic)"),
+    (dict(c=[8.0, 27.0, 1.0], wrong=True), newton.DIVERGED, "diverged"),
+    (dict(c=[np.nan, 1.0, 1.0]), newton.NOT_FINITE, "residual not finite at iteration 0 (the cubic)"),
+    (dict(c=[8.0, 1.0, 1.0], singular=True), newton.SOLVE_FAILED, "(the cubic): singular on purpose"),
+])
+def test_newton_loop_says_why_and_where_it_stopped(case, status, words):
+    max_iter = case.pop("max_iter", 6)
+    p = _Cubic(**case)
+    r = newton.solve(p, _one_node(), max_iter)
+    assert not r.converged and r.status == status, r.message
+    assert words in r.message, r.message
+    assert p.calls["failed"] == 1 and r.where == "the cubic"
+    if status in (newton.MAX_ITERATIONS, newton.DIVERGED):
+        assert f"residual {r.residual:.3e}" in r.message
+
+
+def test_backtracking_rejects_a_stale_step_that_does_not_descend_and_damps_a_fresh_one():
+    # from a reused tangent: rejected, the problem asked again at the same iterate
+    p = _Cubic([8.0, 27.0, 1.0], wrong=True, fresh=False)
+    r = newton.solve(p, _one_node(), 20, newton.Backtracking())
+    assert r.converged and p.calls["rejected"] == 1
+    assert r.residuals[0] == r.residuals[1], "a rejected step leaves the iterate where it was"
+    # a full step that overshoots x^3 = 1e-3 from x = 1 by far is damped, not rejected
+    p = _Cubic([1e-3, 1e-3, 1e-3])
+    full = newton.solve(p, _one_node(), 40)
+    damped = newton.solve(_Cubic([1e-3, 1e-3, 1e-3]), _one_node(), 40, newton.Backtracking())
+    assert full.converged and damped.converged
+    assert np.allclose(damped.state.X, 0.1, rtol=1e-10)
+
+
+def test_statics_with_a_line_search_reach_the_same_equilibrium():
+    """The line search is a policy of the one loop that statics may use too: on the
+    Sze strip under a small end shear it ends where the full steps do.  (It costs
+    iterations there: a good Newton step from the flat strip raises the residual norm
+    before it falls, as the membrane strains of the rotation enter; statics keep the
+    full step by default.)"""
+    X, conn = rectangle(10.0, 1.0, 16, 1)
+    model = ShellModel(X, conn, Section(0.1, Isotropic(1.2e6, 0.0)))
+    root, tip = np.flatnonzero(np.isclose(X[:, 0], 0.0)), np.flatnonzero(np.isclose(X[:, 0], 10.0))
+    cons = Constraints(model.n_nodes).fix(root).clamp_director(root)
+    loads = Loads(model).nodal_force(tip, [0.0, 0.0, 0.01 / tip.size])
+    a = solve_static(model, loads, cons, steps=1)
+    b = solve_static(model, loads, cons, steps=1, line_search=newton.Backtracking())
+    assert a.converged and b.converged, b.message
+    w = a.state.X[tip, 2] - X[tip, 2]
+    assert np.allclose(b.state.X[tip, 2] - X[tip, 2], w, rtol=1e-6, atol=0), "another equilibrium"
+
+
+def test_static_residual_returns_its_round_off_instead_of_keeping_it():
+    from tire_core.static import NewtonSolver, State
+    X, conn = rectangle(1.0, 0.1, 4, 1)
+    model = ShellModel(X, conn, Section(0.01, Isotropic(E, 0.3)))
+    solver = NewtonSolver(model, None, Constraints(model.n_nodes))
+    out = solver.residual(State.reference(model), 1.0)
+    assert len(out) == 6 and out[5] >= 0.0
+    assert not hasattr(solver, "noise")

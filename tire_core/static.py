@@ -10,27 +10,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import DofMap, internal, reduce_force
+from .assembly import DofMap, internal
 from .constraints import Constraints
-from .director import update_directors
 from .errors import ConvergenceError, ModelError
 from .linsolve import solve_checked
-from .newton import at_round_off_floor, correction_size, floor_note
+from .newton import FULL_STEP, Evaluation, NewtonProblem, SolveFailed, State, reduce_force, solve
 
-
-@dataclass
-class State:
-    """Configuration of a shell: positions X, directors D and nodal bases T."""
-    X: np.ndarray   # (nn, 3) [m]
-    D: np.ndarray   # (nn, 3) unit
-    T: np.ndarray   # (nn, 3, 2)
-
-    @classmethod
-    def reference(cls, model):
-        return cls(model.X0.copy(), model.D0.copy(), model.T0.copy())
-
-    def copy(self):
-        return State(self.X.copy(), self.D.copy(), self.T.copy())
+__all__ = ["State", "Step", "StaticResult", "NewtonSolver", "solve_static", "require_converged"]
 
 
 @dataclass
@@ -74,16 +60,29 @@ class StaticResult:
         return np.array([s.reactions[node, comp] for s in self.steps])
 
 
-class NewtonSolver:
-    """Newton iteration for one model, loads and constraints; the pattern is built once."""
+@dataclass
+class StaticEvaluation(Evaluation):
+    """The static residual at one iterate."""
+    r6: np.ndarray = None       # (nn, 6) residual f_int - f_ext
+    data: np.ndarray = None     # tangent data on the DofMap's pattern
+    W: float = 0.0              # strain energy [J]
+    gap: np.ndarray = None      # current minus target value of each prescribed translation [m]
 
-    def __init__(self, model, loads, constraints, rtol=1e-8, max_iter=25):
+
+class NewtonSolver:
+    """Newton iteration for one model, loads and constraints; the pattern is built once.
+
+    ``line_search``: a :class:`~tire_core.newton.LineSearch` (default: the full step).
+    """
+
+    def __init__(self, model, loads, constraints, rtol=1e-8, max_iter=25, line_search=FULL_STEP):
         if constraints is None:
             constraints = Constraints(model.n_nodes)
         if constraints.n_nodes != model.n_nodes:
             raise ModelError(f"constraints are for {constraints.n_nodes} nodes, the model has {model.n_nodes}")
         self.model, self.loads, self.cons = model, loads, constraints
         self.rtol, self.max_iter = float(rtol), int(max_iter)
+        self.line_search = line_search
         self.free = constraints.free_mask()
         # prescribed translations stay in the system with an identity row, so that the
         # first Newton iteration of an increment is the consistent linear predictor
@@ -111,10 +110,10 @@ class NewtonSolver:
         return state.X[self.pre_node, self.pre_comp] - target
 
     def residual(self, state, lam, want_tangent=True):
-        """Reduced residual (nn, 5), 6-vector residual (nn, 6), tangent data, energy."""
+        """Reduced residual (nn, 5), 6-vector residual (nn, 6), tangent data, energy,
+        force scale and the round-off size of the residual (its noise)."""
         noise = np.zeros(1)
         f6, data, W = internal(self.model, state.X, state.D, state.T, self.dofs, want_tangent, noise)
-        self.noise = float(np.sqrt(noise[0]))
         r6 = f6 - self.loads.force(state.X, state.D, lam) if self.loads is not None else f6
         r5 = reduce_force(r6, state.T)
         if want_tangent:
@@ -129,65 +128,69 @@ class NewtonSolver:
             scale = max(np.linalg.norm(f6), np.linalg.norm(r6 - f6))
         else:
             scale = np.linalg.norm(f6)
-        return r5, r6, data, W, scale
+        return r5, r6, data, W, scale, float(np.sqrt(noise[0]))
 
     def newton(self, state, lam):
-        """Iterate to equilibrium at lam from state (modified in place).
+        """Iterate to equilibrium at lam from state (modified in place: the last iterate).
 
         Returns
         -------
-        ok : bool
-        iterations : int
-        residuals : list of float
-        reason : str
-        r6, W : residual (nn, 6) and strain energy at the last iterate
+        NewtonResult
+            Its ``evaluation`` (a :class:`StaticEvaluation`) has the residual r6 and the
+            strain energy W at the last iterate.
         """
-        dofs = self.dofs
-        res = []
-        last_du = np.inf
-        for it in range(self.max_iter + 1):
-            r5, r6, data, W, scale = self.residual(state, lam)
-            rf = r5.ravel()[dofs.free_flat]
-            gap = self.prescribed_gap(state, lam)
-            rf[self.pre_rows] = 0.0
-            rn = float(np.linalg.norm(rf))
-            res.append(rn)
-            if not np.isfinite(rn):
-                return False, it, res, f"residual is not finite at iteration {it}", r6, W
-            gap_ok = gap.size == 0 or np.abs(gap).max() <= 1e-12 * self.size
-            # tolerance: relative to the force scale, but never below the round-off floor
-            tol = max(self.rtol * scale, 10.0 * self.noise, 1e-300)
-            if gap_ok and (rn <= tol or dofs.n_free == 0):
-                return True, it, res, "converged", r6, W
-            # the last correction was round-off and did not lower the residual: no further
-            # iteration can (newton.at_round_off_floor); a load cut would not either
-            coords = max(float(np.abs(state.X).max()), self.size)
-            if gap_ok and at_round_off_floor(res, last_du, coords):
-                return True, it, res, floor_note(rn, scale, last_du), r6, W
-            if it == self.max_iter:
-                break
-            # identity rows for the prescribed translations: du_p = target - current
-            data[self.pre_data] = 0.0
-            data[self.pre_diag] = 1.0
-            rf[self.pre_rows] = gap
-            try:
-                du, _ = solve_checked(dofs.matrix(data), -rf)
-            except RuntimeError as exc:     # singular or inaccurate
-                return False, it, res, f"tangent solve failed at iteration {it} ({exc})", r6, W
-            if not np.all(np.isfinite(du)):
-                return False, it, res, f"Newton correction is not finite at iteration {it}", r6, W
-            full = np.zeros(self.model.n_nodes * 5)
-            full[dofs.free_flat] = du
-            full = full.reshape(-1, 5)
-            last_du = correction_size(full, self.size)
-            state.X += full[:, :3]
-            state.D, state.T = update_directors(state.D, state.T, full[:, 3:])
-        return False, self.max_iter, res, (f"no convergence in {self.max_iter} iterations "
-                                           f"(residual {res[-1]:.3e}, relative {res[-1] / max(scale, 1e-300):.3e})"), r6, W
+        res = solve(_Increment(self, lam), state, self.max_iter, self.line_search)
+        state.X, state.D, state.T = res.state.X, res.state.D, res.state.T
+        return res
+
+
+class _Increment(NewtonProblem):
+    """Equilibrium at one load factor: Newton's problem of one load increment."""
+
+    def __init__(self, solver, lam):
+        self.solver, self.lam = solver, lam
+        self.free_flat, self.n_nodes, self.size = solver.dofs.free_flat, solver.model.n_nodes, solver.size
+        self.where = f"load factor {lam:.6g}"
+
+    def evaluate(self, state):
+        s = self.solver
+        r5, r6, data, W, scale, noise = s.residual(state, self.lam)
+        rf = r5.ravel()[s.dofs.free_flat]
+        gap = s.prescribed_gap(state, self.lam)
+        rf[s.pre_rows] = 0.0
+        return StaticEvaluation(rf, float(np.linalg.norm(rf)), scale, noise, r6, data, W, gap)
+
+    def _gap_ok(self, ev):
+        return ev.gap.size == 0 or np.abs(ev.gap).max() <= 1e-12 * self.size
+
+    def converged(self, state, ev):
+        # tolerance: relative to the force scale, but never below the round-off floor
+        tol = max(self.solver.rtol * ev.scale, 10.0 * ev.noise, 1e-300)
+        return self._gap_ok(ev) and (ev.rn <= tol or self.solver.dofs.n_free == 0)
+
+    def at_floor(self, state, ev, residuals, last_du):
+        # the last correction was round-off and did not lower the residual: no further
+        # iteration can; a load cut would not either
+        return self._gap_ok(ev) and super().at_floor(state, ev, residuals, last_du)
+
+    def direction(self, state, ev):
+        s = self.solver
+        # identity rows for the prescribed translations: du_p = target - current
+        data = ev.data
+        data[s.pre_data] = 0.0
+        data[s.pre_diag] = 1.0
+        rhs = ev.rf.copy()
+        rhs[s.pre_rows] = ev.gap
+        try:
+            du, _ = solve_checked(s.dofs.matrix(data), -rhs)
+        except RuntimeError as exc:     # singular or inaccurate
+            raise SolveFailed(str(exc)) from None
+        self.factorizations += 1
+        return du, True
 
 
 def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol=1e-8, max_iter=25,
-                 max_cuts=12, grow=1.5, progress=None):
+                 max_cuts=12, grow=1.5, progress=None, line_search=FULL_STEP):
     """Follow the equilibrium path from lambda = 0 to the last target.
 
     Parameters
@@ -205,6 +208,8 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
         displacements are measured from it: a component moves to ``start + lambda * u``.
     progress : callable, optional
         Called as ``progress(load_factor)`` after each converged increment.
+    line_search : LineSearch, optional
+        Step length policy of Newton's iteration (:mod:`tire_core.newton`; default the full step).
 
     Returns
     -------
@@ -212,24 +217,9 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
         ``converged`` is False and ``message`` says where when the path could not be
         followed to the end; the steps up to there are kept.
     """
-    if isinstance(steps, (int, np.integer)):
-        if steps < 1:
-            raise ModelError(f"steps = {steps} must be >= 1")
-        targets = np.linspace(0.0, 1.0, int(steps) + 1)[1:]
-    else:
-        targets = np.asarray(steps, float)
-        if targets.ndim != 1 or targets.size == 0 or np.any(np.diff(targets) <= 0) or not np.all(np.isfinite(targets)):
-            raise ModelError(f"steps must be an int or increasing finite load factors, got {steps!r}")
-    solver = NewtonSolver(model, loads, constraints, rtol=rtol, max_iter=max_iter)
-    st = State.reference(model) if state is None else state.copy()
-    solver.base = st.X.copy()
-    sym, normals = solver.cons.symmetry_nodes()
-    off = np.abs(np.einsum("ij,ij->i", model.D0[sym], normals)) > 1e-10
-    if off.any():
-        raise ModelError(f"the reference directors of symmetry nodes {sym[off][:10].tolist()} leave their plane; "
-                         "a projection would strain the shell. Build the model with in-plane directors, e.g. "
-                         "model.project_directors(nodes, normal) for each symmetry plane")
-    st.D, st.T = solver.cons.apply_to_directors(st.D, st.T)
+    targets = _load_targets(steps)
+    solver = NewtonSolver(model, loads, constraints, rtol=rtol, max_iter=max_iter, line_search=line_search)
+    st = _start_state(solver, model, state)
     result = StaticResult(state=st)
     lam = 0.0
     dlam = targets[0]
@@ -244,30 +234,27 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
             if target - trial_lam < 1e-9 * dlam:
                 trial_lam = target
             trial = st.copy()
-            ok, its, res, reason, r6, W = solver.newton(trial, trial_lam)
-            if not ok:
-                result.failures.append((trial_lam, reason))
+            nr = solver.newton(trial, trial_lam)
+            if not nr.converged:
+                result.failures.append((trial_lam, nr.message))
                 cuts += 1
+                dlam *= 0.5
                 if cuts > max_cuts:
                     result.message = (f"stopped at load factor {lam:.6g}: the increment to {trial_lam:.6g} failed "
-                                      f"after {max_cuts} cuts ({reason})")
-                    result.state = st
-                    return result
-                dlam *= 0.5
-                if dlam < min_dlam:
+                                      f"after {max_cuts} cuts ({nr.message})")
+                elif dlam < min_dlam:
                     result.message = (f"stalled at load factor {lam:.6g}: increments below {min_dlam:.3g} keep "
-                                      f"failing ({reason})")
-                    result.state = st
-                    return result
-                continue
+                                      f"failing ({nr.message})")
+                else:
+                    continue
+                result.state = st
+                return result
             cuts = 0
             lam, st = trial_lam, trial
-            reac = np.where(~solver.free[:, :3], r6[:, :3], 0.0)
-            dreac = np.where(~solver.free[:, 3:4], r6[:, 3:], 0.0)
-            result.steps.append(Step(lam, st.X.copy(), st.D.copy(), its, res, reac, W, dreac, reason))
+            result.steps.append(_step_record(solver, lam, st, nr))
             if progress is not None:
                 progress(lam)
-            if its <= 4:
+            if nr.iterations <= 4:
                 dlam *= grow
     result.converged = True
     result.message = f"converged to load factor {lam:.6g} in {len(result.steps)} increments"
@@ -278,6 +265,41 @@ def solve_static(model, loads=None, constraints=None, steps=10, state=None, rtol
                            f" at load factor {worst.load_factor:.6g})")
     result.state = st
     return result
+
+
+def _load_targets(steps):
+    """The load factors at which solve_static wants a converged state."""
+    if isinstance(steps, (int, np.integer)):
+        if steps < 1:
+            raise ModelError(f"steps = {steps} must be >= 1")
+        return np.linspace(0.0, 1.0, int(steps) + 1)[1:]
+    targets = np.asarray(steps, float)
+    if targets.ndim != 1 or targets.size == 0 or np.any(np.diff(targets) <= 0) or not np.all(np.isfinite(targets)):
+        raise ModelError(f"steps must be an int or increasing finite load factors, got {steps!r}")
+    return targets
+
+
+def _start_state(solver, model, state):
+    """The start configuration (a copy), its directors projected on the symmetry planes;
+    the prescribed displacements of ``solver`` are measured from it."""
+    st = State.reference(model) if state is None else state.copy()
+    solver.base = st.X.copy()
+    sym, normals = solver.cons.symmetry_nodes()
+    off = np.abs(np.einsum("ij,ij->i", model.D0[sym], normals)) > 1e-10
+    if off.any():
+        raise ModelError(f"the reference directors of symmetry nodes {sym[off][:10].tolist()} leave their plane; "
+                         "a projection would strain the shell. Build the model with in-plane directors, e.g. "
+                         "model.project_directors(nodes, normal) for each symmetry plane")
+    st.D, st.T = solver.cons.apply_to_directors(st.D, st.T)
+    return st
+
+
+def _step_record(solver, lam, st, nr):
+    """The :class:`Step` of an increment converged to ``st`` at ``lam``."""
+    r6, W = nr.evaluation.r6, nr.evaluation.W
+    reac = np.where(~solver.free[:, :3], r6[:, :3], 0.0)
+    dreac = np.where(~solver.free[:, 3:4], r6[:, 3:], 0.0)
+    return Step(lam, st.X.copy(), st.D.copy(), nr.iterations, nr.residuals, reac, W, dreac, nr.message)
 
 
 def require_converged(result):
