@@ -78,27 +78,29 @@ def main(argv=None):
     halved_run_in, halved[0] = halved[0], 0
     # time split: residuals (force only), tangent assembly, factorization, solves, rest
     timers = dict.fromkeys(("residual", "tangent", "factorize", "solve"), 0.0)
-    orig_fact, orig_res, orig_noise = LinearSolver.factorize, dyn.MidpointIntegrator._residual, dyn.MidpointIntegrator._noise
+    orig_fact = LinearSolver.factorize
+    orig_eval = {name: getattr(dyn.MidpointIntegrator, name) for name in ("residual", "tangent", "_noise")}
     orig_solves = {cls: cls.solve for cls in (linsolve._PardisoFactor, linsolve._SuperLUFactor)}
 
-    def timed(key, fn, tangent_flag=None):
+    def timed(key, fn):
         def wrapper(*args, **kw):
             t = time.perf_counter()
             out = fn(*args, **kw)
-            timers["tangent" if tangent_flag is not None and args[tangent_flag] else key] += time.perf_counter() - t
+            timers[key] += time.perf_counter() - t
             return out
         return wrapper
     LinearSolver.factorize = timed("factorize", orig_fact)
-    # (_residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, ...); the
-    # round-off estimate _noise is a force evaluation too)
-    dyn.MidpointIntegrator._residual = timed("residual", orig_res, tangent_flag=11)
-    dyn.MidpointIntegrator._noise = timed("residual", orig_noise)
+    # the step residual, force only and with the tangent; the round-off estimate _noise
+    # is a force evaluation too
+    for name, key in (("residual", "residual"), ("tangent", "tangent"), ("_noise", "residual")):
+        setattr(dyn.MidpointIntegrator, name, timed(key, orig_eval[name]))
     for cls, fn in orig_solves.items():
         cls.solve = timed("solve", fn)
     nfact = []
     r = run(s, a.window, dt=a.dt, callback=lambda st, info: nfact.append(info.factorizations))
-    LinearSolver.factorize, dyn.MidpointIntegrator._residual = orig_fact, orig_res
-    dyn.MidpointIntegrator._noise = orig_noise
+    LinearSolver.factorize = orig_fact
+    for name, fn in orig_eval.items():
+        setattr(dyn.MidpointIntegrator, name, fn)
     for cls, fn in orig_solves.items():
         cls.solve = fn
     wall = r.wall

@@ -69,8 +69,9 @@ def test_step_reuses_the_end_strains_of_the_step_it_continues(free_flight):
     m = integ.model
     new, info = integ.step(end, 1e-4)
     assert info.converged
-    assert integ._last[0] is new
-    assert np.array_equal(integ._last[3], element_strains(new.X, new.D, m.conn, m.s0))
+    assert new.carry is not None and new.carry.V0 is end.V
+    assert np.array_equal(new.carry.E, element_strains(new.X, new.D, m.conn, m.s0))
+    assert new.copy().carry is None, "a copy starts a new motion"
 
 
 def _cantilever_release(damping=None):

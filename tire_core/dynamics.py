@@ -30,7 +30,7 @@ from .element import assemble_shell, element_strains, shell_force_step
 from .errors import ConvergenceError, ModelError
 from .linsolve import LinearSolver
 from .mass import MassMatrix
-from .newton import at_round_off_floor, correction_size, floor_note
+from .newton import Backtracking, Evaluation, NewtonProblem, SolveFailed, State, reduce_force, solve
 
 
 @dataclass
@@ -43,12 +43,15 @@ class DynamicState:
     W: np.ndarray     # (nn, 3) director rates [1/s]
     T: np.ndarray = None   # (nn, 3, 2) nodal bases orthogonal to D
     H: np.ndarray = None   # (k, 3) state of the loads (brush friction: tread deflections [m]); None: zero
+    carry: "StepCarry" = None   # what the step that returned this state leaves to the next one
 
     def __post_init__(self):
         if self.T is None:
             self.T = nodal_bases(self.D)
 
     def copy(self):
+        """A copy without the ``carry``: a copy is the start of a new motion (callers
+        copy a state to change it), and a step from it starts afresh."""
         return DynamicState(self.t, self.X.copy(), self.D.copy(), self.V.copy(), self.W.copy(), self.T.copy(),
                             None if self.H is None else self.H.copy())
 
@@ -70,6 +73,37 @@ class DynamicState:
 
 
 @dataclass
+class StepCarry:
+    """What a step leaves, with the state it returned, to the step that continues it:
+    the chord predictor needs the start velocities, and the start strains are the end
+    strains of its last residual (bit for bit those of the state)."""
+    V0: np.ndarray      # (nn, 3) start velocities of the step that returned the state [m/s]
+    W0: np.ndarray      # (nn, 3) its start director rates [1/s]
+    E: np.ndarray       # (ne, NF) strains of the returned state
+
+
+@dataclass
+class StepStart:
+    """What one midpoint step starts from: fixed while Newton iterates on its end."""
+    X: np.ndarray       # (nn, 3) positions at the start [m]
+    D: np.ndarray       # (nn, 3) directors
+    V: np.ndarray       # (nn, 3) velocities [m/s]
+    W: np.ndarray       # (nn, 3) director rates [1/s]
+    E: np.ndarray       # (ne, NF) strains
+    H: np.ndarray       # (k, 3) state of the loads
+    dt: float           # step [s]
+    lam: float          # load factor at the midpoint time
+
+
+@dataclass
+class MidpointEvaluation(Evaluation):
+    """The step residual at one iterate (the loop's fields, and what a step returns)."""
+    r6: np.ndarray = None   # (nn, 6) residual
+    E1: np.ndarray = None   # (ne, NF) strains at the iterate
+    H1: np.ndarray = None   # (k, 3) state of the loads at the iterate
+
+
+@dataclass
 class StepInfo:
     """What one step did."""
     converged: bool
@@ -78,6 +112,7 @@ class StepInfo:
     residuals: list = field(default_factory=list)
     reason: str = ""
     reaction: np.ndarray = None     # (nn, 6) residual at constrained unknowns: force of the supports on the shell
+    status: str = ""                # Newton's stop (tire_core.newton: converged, round-off floor, ...)
 
 
 class Motion(ABC):
@@ -154,17 +189,27 @@ class MidpointIntegrator:
         below that of the reused tangent; convergence is judged on the double-precision
         residual.  In the cleat run (96 x 20) it takes the same iterations and changes
         the rim force by under 0.01 N, 15 % faster at dt = 1e-4 s and 18 % at 5e-4 s.
+    line_search : LineSearch, optional
+        Step length policy of Newton's iteration (:mod:`tire_core.newton`).  Default
+        :class:`~tire_core.newton.Backtracking`: the regularised friction law saturates,
+        and a full Newton step can overshoot it.
+
+    A step continues the previous one when it starts from the state the previous one
+    returned (its ``carry``: start velocities for the chord predictor, end strains).
+    The factorized Jacobian is kept from step to step; :meth:`forget_factorization`
+    drops it (a caller that changes the motion or restores a state).
     """
 
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
                  reuse=True, contraction=0.7, load_factor=None, damping=0.0, predictor="chord",
-                 broyden=True, broyden_memory=10, linear_solver=None, linear_precision="single"):
+                 broyden=True, broyden_memory=10, linear_solver=None, linear_precision="single",
+                 line_search=None):
         self.model = model
         self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)
         if predictor not in ("chord", "velocity"):
             raise ModelError(f"predictor {predictor!r} must be 'chord' or 'velocity'")
         self.predictor = predictor
-        self._last = None     # (state returned by the last step, its start velocities)
+        self.line_search = Backtracking() if line_search is None else line_search
         if not np.isfinite(damping) or damping < 0:
             raise ModelError(f"damping time {damping!r} must be finite and >= 0 [s]")
         self.damping = float(damping)
@@ -183,7 +228,7 @@ class MidpointIntegrator:
         self.rtol, self.max_iter = float(rtol), int(max_iter)
         self.reuse, self.contraction = bool(reuse), float(contraction)
         self.load_factor = (lambda t: 1.0) if load_factor is None else load_factor
-        self._lu = None
+        self._lu = None       # the factorized Jacobian, kept from step to step (forget_factorization)
         self.linear = LinearSolver(linear_solver, linear_precision)
         self.size = float(np.ptp(model.X0, axis=0).max())
         self.n_history = 0 if loads is None else int(loads.history_size())
@@ -208,6 +253,10 @@ class MidpointIntegrator:
     def momenta(self, state, about=(0.0, 0.0, 0.0)):
         return self.mass.linear_momentum(state.V), self.mass.angular_momentum(state.X, state.D, state.V, state.W, about)
 
+    def forget_factorization(self):
+        """Drop the factorized Jacobian: the next step factorizes anew."""
+        self._lu = None
+
     # -- one step ------------------------------------------------------------------------
     def step(self, state, dt):
         """Advance ``state`` by ``dt``; returns ``(new_state, StepInfo)``.
@@ -216,7 +265,7 @@ class MidpointIntegrator:
         """
         if not np.isfinite(dt) or dt <= 0:
             raise ModelError(f"time step {dt!r} must be finite and > 0 [s]")
-        chord = self.predictor == "chord" and self._last is not None and self._last[0] is state
+        chord = self.predictor == "chord" and state.carry is not None
         new, info = self._step(state, dt, chord)
         if new is None and chord:
             # the chord start failed (an impact within the step): start again from the
@@ -229,15 +278,42 @@ class MidpointIntegrator:
         return new, info
 
     def _step(self, state, dt, chord):
-        m = self.model
         t1 = state.t + dt
+        start = self._start(state, dt)
+        nr = solve(_MidpointStep(self, start, t1), self._predict(state, dt, chord), self.max_iter, self.line_search)
+        if not nr.converged:
+            return None, StepInfo(False, nr.iterations, nr.factorizations, nr.residuals, nr.message,
+                                  status=nr.status)
+        x, ev = nr.state, nr.evaluation
+        V1 = 2.0 * (x.X - start.X) / dt - start.V
+        W1 = 2.0 * (x.D - start.D) / dt - start.W
+        V1[self.held_trans] = 0.0
+        W1[self.held_dir] = 0.0
+        new = DynamicState(t1, x.X, x.D, V1, W1, x.T, ev.H1 if self.n_history else None,
+                           StepCarry(start.V, start.W, ev.E1))
+        return new, StepInfo(True, nr.iterations, nr.factorizations, nr.residuals, nr.message, ev.r6, nr.status)
+
+    def _start(self, state, dt):
+        """The :class:`StepStart` of a step of ``dt`` from ``state``."""
+        # strains at the start: those of the last step's end when this step continues it
+        carry = state.carry
+        E0 = carry.E if carry is not None else element_strains(state.X, state.D, self.model.conn, self.model.s0)
+        # the loads' state (brush friction) at the start
+        nh = self.n_history
+        H0 = np.zeros((nh, 3)) if state.H is None else state.H
+        if H0.shape != (nh, 3):
+            raise ModelError(f"the state carries load history of shape {H0.shape}, the loads need ({nh}, 3)")
+        return StepStart(state.X, state.D, state.V, state.W, E0, H0, dt, self.load_factor(state.t + 0.5 * dt))
+
+    def _predict(self, state, dt, chord):
+        """Start of Newton's iteration: constant velocity -- the mean velocity of the
+        previous step when this step continues it (see ``predictor``); directors turned
+        along their rate; held and prescribed nodes where they must be."""
         X0, D0, V0, W0 = state.X, state.D, state.V, state.W
-        # predictor: constant velocity -- the mean velocity of the previous step when this
-        # step continues it (see ``predictor``); directors turned along their rate
         Vp, Wp = V0, W0
         if chord:
-            Vp = 0.5 * (V0 + self._last[1])
-            Wp = 0.5 * (W0 + self._last[2])
+            Vp = 0.5 * (V0 + state.carry.V0)
+            Wp = 0.5 * (W0 + state.carry.W0)
         X1 = X0 + dt * Vp
         beta = dt * np.einsum("ncj,nc->nj", state.T, Wp)
         D1, T1 = update_directors(D0, state.T, beta)
@@ -245,193 +321,189 @@ class MidpointIntegrator:
         D1[self.held_dir], T1[self.held_dir] = D0[self.held_dir], state.T[self.held_dir]
         if self.motion is not None:
             nodes = self.motion.nodes
-            Xp, Dp = self.motion.pose(t1)
+            Xp, Dp = self.motion.pose(state.t + dt)
             X1[nodes] = Xp
             D1[nodes] = Dp
             T1[nodes] = nodal_bases(Dp)
-        # strains at the start: those of the last step's end when this step continues it
-        if self._last is not None and self._last[0] is state:
-            E0 = self._last[3]
-        else:
-            E0 = element_strains(X0, D0, m.conn, m.s0)
-        E1 = np.empty_like(E0)      # strains at the iterate, written by each residual
-        # the loads' state (brush friction): at the start, and at the iterate (written by
-        # each residual; the last one is that of the accepted iterate)
-        nh = self.n_history
-        H0 = np.zeros((nh, 3)) if state.H is None else state.H
-        if H0.shape != (nh, 3):
-            raise ModelError(f"the state carries load history of shape {H0.shape}, the loads need ({nh}, 3)")
-        H1 = np.zeros((nh, 3))
-        lam = self.load_factor(state.t + 0.5 * dt)
-        res = []
-        nfact = 0
-        dofs = self.dofs
-        last_du, step_size = np.inf, 0.0
-        refresh = self._lu is None or not self.reuse
-        hist = []       # Broyden: the full steps taken since the last factorization
-        # the round-off size of the residual (noise) is estimated once per step, and only
-        # when the residual may have come down to it: below 1e-6 of the force scale, or
-        # below 1e-4 of it in an iteration that did not halve it (a stall; the floor of a
-        # steel cantilever vibrating at strains of 1e-7 lies at 3e-8 of its scale).  It
-        # hardly changes within a step, and estimating it costs as much as the shell force
-        noise, have_noise = 0.0, False
-        r5, r6, _, scale, _ = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, False, noise, E1, H0, H1)
-        rf = r5.ravel()[dofs.free_flat]
-        rn = float(np.linalg.norm(rf))
-        for it in range(self.max_iter + 1):
-            res.append(rn)
-            if not have_noise and (rn <= 1e-6 * scale or (it > 0 and rn > 0.5 * res[-2] and rn <= 1e-4 * scale)):
-                noise = self._noise(X0, D0, X1, D1, E0, dt)
-                have_noise = True
-            if not np.isfinite(rn):
-                self._lu = None
-                return None, StepInfo(False, it, nfact, res, f"residual not finite at iteration {it} (t = {t1:.6g} s)")
-            # converged: below the tolerance, or at the round-off floor of the force with a
-            # last correction that no longer moves the step
-            at_floor = ((rn <= 10.0 * noise and last_du <= 1e-9 * step_size)
-                        or at_round_off_floor(res, last_du, max(float(np.abs(X1).max()), self.size)))
-            if rn <= max(self.rtol * scale, 1e-300) or at_floor or dofs.n_free == 0:
-                V1 = 2.0 * (X1 - X0) / dt - V0
-                W1 = 2.0 * (D1 - D0) / dt - W0
-                V1[self.held_trans] = 0.0
-                W1[self.held_dir] = 0.0
-                new = DynamicState(t1, X1, D1, V1, W1, T1, H1 if nh else None)
-                self._last = (new, V0, W0, E1)
-                tol = self.rtol * scale
-                why = "converged" if rn <= tol or dofs.n_free == 0 else floor_note(rn, scale, last_du)
-                return new, StepInfo(True, it, nfact, res, why, r6)
-            if it == self.max_iter:
-                break
-            if refresh:
-                # the Jacobian is assembled only when it is factorized anew
-                data = self._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, True, noise, None, H0)[2]
-                try:
-                    self._lu = self.linear.factorize(dofs.matrix(data))
-                except RuntimeError as exc:
-                    self._lu = None
-                    return None, StepInfo(False, it, nfact, res, f"singular Jacobian at t = {t1:.6g} s ({exc})")
-                nfact += 1
-            du = self._lu.solve(-rf)
-            if refresh or not self.broyden:
-                hist = []
-            elif hist:
-                # Broyden's good update of the reused factorization, in the recursive form
-                # for full steps (Kelley 1995, algorithm brsol): z = -J0^-1 r corrected by
-                # the previous steps
-                for j in range(len(hist) - 1):
-                    sj, nj = hist[j]
-                    du += hist[j + 1][0] * (float(sj @ du) / nj)
-                sl, nl = hist[-1]
-                den = 1.0 - float(sl @ du) / nl
-                if abs(den) < 0.1:      # nearly singular update: plain modified Newton again
-                    du = self._lu.solve(-rf)
-                    hist = []
-                else:
-                    du /= den
-            if not np.all(np.isfinite(du)):
-                self._lu = None
-                return None, StepInfo(False, it, nfact, res, f"Newton correction not finite at t = {t1:.6g} s")
-            full = np.zeros(m.n_nodes * 5)
-            full[dofs.free_flat] = du
-            full = full.reshape(-1, 5)
-            # backtracking line search on the residual norm (fresh factorizations only): the
-            # regularised friction law saturates, and a full Newton step can overshoot it
-            alpha = 1.0
-            stale = not refresh and rn > 1e-6 * scale     # (near round-off: see below)
-            rejected = False
-            # (near convergence the residual is dominated by round-off: take the full step)
-            for _ in range(6 if rn > 1e-6 * scale else 1):
-                Xt = X1 + alpha * full[:, :3]
-                Dt, Tt = update_directors(D1, T1, alpha * full[:, 3:])
-                r5t, r6t, _, scale_t, _ = self._residual(X0, D0, V0, W0, Xt, Dt, Tt, E0, dt, lam, False, noise, E1,
-                                                         H0, H1)
-                rft = r5t.ravel()[dofs.free_flat]
-                rnt = float(np.linalg.norm(rft))
-                if rnt <= (1.0 - 1e-4 * alpha) * rn or rnt <= 10.0 * noise:
-                    break
-                if stale:
-                    # a reused factorization's step that does not descend: refactorize at
-                    # the iterate and take a fresh Newton step instead of damping this one
-                    rejected = True
-                    break
-                alpha *= 0.5
-            if rejected:
-                refresh = True
-                hist = []
-                continue
-            last_du = alpha * correction_size(full, self.size)
-            # refresh the factorization when the iteration does not contract fast
-            refresh = not self.reuse or alpha < 1.0 or rnt > self.contraction * rn
-            if alpha == 1.0 and len(hist) < self.broyden_memory:
-                hist.append((du, float(du @ du)))
-            else:
-                hist = []
-            X1, D1, T1 = Xt, Dt, Tt
-            r5, r6, scale, rf, rn = r5t, r6t, scale_t, rft, rnt
-            step_size = max(np.abs(X1 - X0).max(), self.size * np.abs(D1 - D0).max(), 1e-15 * self.size)
-        self._lu = None
-        return None, StepInfo(False, self.max_iter, nfact, res,
-                              f"no convergence in {self.max_iter} iterations at t = {t1:.6g} s "
-                              f"(residual {res[-1]:.3e})")
+        return State(X1, D1, T1)
 
-    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None, E1=None, H0=None,
-                  H1=None):
-        """Reduced residual r5, full residual r6, tangent data (if wanted), force scale and
-        the round-off size of the residual (``noise_est`` when given, else estimated).
-        ``E1`` (ne, NF), if given, receives the strains at (X1, D1) (force path only).
-        H0: the loads' state at the start of the step (None: zero); H1, if given,
-        receives it at (X1, D1)."""
-        m, dofs = self.model, self.dofs
-        Xm = 0.5 * (X0 + X1)
-        Dm = 0.5 * (D0 + D1)
+    # -- the step residual ----------------------------------------------------------------
+    def residual(self, start, x, noise=None, E1=None, H1=None):
+        """The step residual from ``start`` (:class:`StepStart`) at the end configuration
+        ``x`` (:class:`~tire_core.newton.State`): reduced r5 (nn, 5), full r6 (nn, 6), the
+        force scale, and the round-off size of the residual (``noise`` when given, else
+        estimated).  ``E1`` (ne, NF), if given, receives the strains at x; ``H1`` (k, 3),
+        if given, the loads' state at x."""
+        r5, r6, _, scale, noise = self._evaluate(start, x, False, noise, E1, H1)
+        return r5, r6, scale, noise
+
+    def tangent(self, start, x, noise=None):
+        """As :meth:`residual`, with the tangent: r5, r6, tangent data (on ``dofs``),
+        force scale, noise."""
+        return self._evaluate(start, x, True, noise, None, None)
+
+    def _evaluate(self, start, x, want_tangent, noise_est, E1, H1):
+        m, dofs, dt = self.model, self.dofs, start.dt
+        Xm = 0.5 * (start.X + x.X)
+        Dm = 0.5 * (start.D + x.D)
         # left basis: T1 projected orthogonal to the midpoint director, orthonormalised
-        Tm, mhat, dm_len = _midpoint_basis(Dm, T1)
+        Tm, mhat, dm_len = _midpoint_basis(Dm, x.T)
         f6 = np.zeros((m.n_nodes, 6))
         data = np.zeros(dofs.nnz) if want_tangent else np.zeros(0)
         pos = dofs.pos if want_tangent else np.zeros((0, 20, 20), np.int64)
         noise = np.zeros(1)
         want_noise = noise_est is None
         if want_tangent:
-            assemble_shell(Xm, Dm, Tm, X1, D1, T1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, pos, f6,
+            assemble_shell(Xm, Dm, Tm, x.X, x.D, x.T, m.conn, m.s0, start.E, 0.5, self.damping / dt, m.Dw, pos, f6,
                            data, True, noise, False)
         else:       # the same force, to round-off, without the tangent work
-            shell_force_step(Xm, Dm, X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw, f6, noise,
+            shell_force_step(Xm, Dm, x.X, x.D, m.conn, m.s0, start.E, 0.5, self.damping / dt, m.Dw, f6, noise,
                              False, want_noise, np.zeros((0, 0)) if E1 is None else E1)
-        V1 = 2.0 * (X1 - X0) / dt - V0
-        W1 = 2.0 * (D1 - D0) / dt - W0
-        inertia = self.mass.times((V1 - V0) / dt, (W1 - W0) / dt)
+        V1 = 2.0 * (x.X - start.X) / dt - start.V
+        W1 = 2.0 * (x.D - start.D) / dt - start.W
+        inertia = self.mass.times((V1 - start.V) / dt, (W1 - start.W) / dt)
         r6 = inertia + f6
         ext = balanced = np.zeros_like(f6)
         if self.loads is not None:
-            ext, balanced = self.loads.force_step(X0, D0, X1, D1, lam, dt, H0, H1, split=True)
+            ext, balanced = self.loads.force_step(start.X, start.D, x.X, x.D, start.lam, dt, start.H, H1, split=True)
             r6 -= ext
-        r5 = _reduce(r6, Tm)
+        r5 = reduce_force(r6, Tm)
         if want_tangent:
-            self.mass.add_tangent(2.0 / dt ** 2, Tm, T1, pos, data)
+            self.mass.add_tangent(2.0 / dt ** 2, Tm, x.T, pos, data)
             if self.loads is not None:
-                self.loads.add_tangent_step(X0, D0, X1, D1, Tm, T1, lam, dt, dofs, data, H0)
+                self.loads.add_tangent_step(start.X, start.D, x.X, x.D, Tm, x.T, start.lam, dt, dofs, data, start.H)
             # derivative of the projector onto the plane orthogonal to d_{n+1/2}
-            _add_projector_tangent(mhat, dm_len, r6, Tm, T1, dofs.dir_block_pos, data)
+            _add_projector_tangent(mhat, dm_len, r6, Tm, x.T, dofs.dir_block_pos, data)
         scale = _force_scale(inertia, f6, ext, balanced)
         if not want_noise:
             return r5, r6, data, scale, noise_est
-        return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(X1, D1, dt)))
+        return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(x.X, x.D, dt)))
 
-    def _noise(self, X0, D0, X1, D1, E0, dt):
-        """The round-off size of the residual at (X1, D1) alone (as :meth:`_residual`
-        estimates it): the shell force's and the inertia term's."""
+    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None, E1=None, H0=None,
+                  H1=None):
+        """The positional form of before issue 14, for the tests that still call it
+        (tests/test_linsolve.py, tests/test_friction_rolling.py); use :meth:`residual`
+        and :meth:`tangent`.  Returns r5, r6, data, scale, noise."""
+        H0 = np.zeros((self.n_history, 3)) if H0 is None else H0
+        start = StepStart(X0, D0, V0, W0, E0, H0, dt, lam)
+        return self._evaluate(start, State(X1, D1, T1), want_tangent, noise_est, E1, H1)
+
+    def _noise(self, start, x):
+        """The round-off size of the residual at x alone (as :meth:`residual` estimates
+        it): the shell force's and the inertia term's."""
         m = self.model
         noise = np.zeros(1)
         # (every argument given: numba does not cache a specialisation for an omitted
         # array default, and would compile it anew in each process, 2 s)
-        shell_force_step(0.5 * (X0 + X1), 0.5 * (D0 + D1), X1, D1, m.conn, m.s0, E0, 0.5, self.damping / dt, m.Dw,
-                         np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)))
-        return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(X1, D1, dt)))
+        shell_force_step(0.5 * (start.X + x.X), 0.5 * (start.D + x.D), x.X, x.D, m.conn, m.s0, start.E, 0.5,
+                         self.damping / start.dt, m.Dw, np.zeros((m.n_nodes, 6)), noise, False, True,
+                         np.zeros((0, 0)))
+        return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(x.X, x.D, start.dt)))
 
     def _inertia_noise(self, X1, D1, dt):
         """Round-off of the inertia term: the positions enter as differences over dt^2."""
         return 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
                                     + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
+
+
+class _MidpointStep(NewtonProblem):
+    """Newton's problem of one midpoint step, with the dynamic policies' state of the
+    step: whether to factorize the Jacobian anew, the Broyden memory, the round-off
+    estimate.  The factorization itself is the integrator's, kept from step to step."""
+
+    def __init__(self, integ, start, t1):
+        self.integ, self.start = integ, start
+        self.free_flat, self.n_nodes, self.size = integ.dofs.free_flat, integ.model.n_nodes, integ.size
+        self.where = f"t = {t1:.6g} s"
+        self.factorizations = 0
+        self.refresh = integ._lu is None or not integ.reuse
+        self.hist = []       # Broyden: the full steps taken since the last factorization
+        # the round-off size of the residual (noise) is estimated once per step, and only
+        # when the residual may have come down to it: below 1e-6 of the force scale, or
+        # below 1e-4 of it in an iteration that did not halve it (a stall; the floor of a
+        # steel cantilever vibrating at strains of 1e-7 lies at 3e-8 of its scale).  It
+        # hardly changes within a step, and estimating it costs as much as the shell force
+        self.noise, self.have_noise = 0.0, False
+
+    def evaluate(self, x):
+        E1 = np.empty_like(self.start.E)
+        H1 = np.zeros((self.integ.n_history, 3))
+        r5, r6, scale, _ = self.integ.residual(self.start, x, self.noise, E1, H1)
+        rf = r5.ravel()[self.free_flat]
+        return MidpointEvaluation(rf, float(np.linalg.norm(rf)), scale, self.noise, r6, E1, H1)
+
+    def converged(self, x, ev):
+        return ev.rn <= max(self.integ.rtol * ev.scale, 1e-300) or self.integ.dofs.n_free == 0
+
+    def at_floor(self, x, ev, residuals, last_du):
+        rn, scale = ev.rn, ev.scale
+        if not self.have_noise and (rn <= 1e-6 * scale or (len(residuals) > 1 and rn > 0.5 * residuals[-2]
+                                                           and rn <= 1e-4 * scale)):
+            self.noise, self.have_noise = self.integ._noise(self.start, x), True
+        # at the round-off floor of the force with a last correction that no longer moves
+        # the step, or by the shared test
+        if rn <= 10.0 * self.noise and last_du <= 1e-9 * self._step_size(x):
+            return True
+        return super().at_floor(x, ev, residuals, last_du)
+
+    def _step_size(self, x):
+        s = self.start
+        return max(np.abs(x.X - s.X).max(), self.size * np.abs(x.D - s.D).max(), 1e-15 * self.size)
+
+    def round_off(self, ev):
+        return self.noise
+
+    def direction(self, x, ev):
+        integ = self.integ
+        fresh = self.refresh
+        if fresh:
+            # the Jacobian is assembled only when it is factorized anew
+            data = integ.tangent(self.start, x, self.noise)[2]
+            try:
+                integ._lu = integ.linear.factorize(integ.dofs.matrix(data))
+            except RuntimeError as exc:
+                raise SolveFailed(f"singular Jacobian ({exc})") from None
+            self.factorizations += 1
+        du = integ._lu.solve(-ev.rf)
+        if fresh or not integ.broyden:
+            self.hist = []
+        elif self.hist:
+            du = self._broyden(du, ev)
+        return du, fresh
+
+    def _broyden(self, du, ev):
+        """Broyden's good update of the reused factorization, in the recursive form for
+        full steps (Kelley 1995, algorithm brsol): z = -J0^-1 r corrected by the previous
+        steps."""
+        hist = self.hist
+        for j in range(len(hist) - 1):
+            sj, nj = hist[j]
+            du += hist[j + 1][0] * (float(sj @ du) / nj)
+        sl, nl = hist[-1]
+        den = 1.0 - float(sl @ du) / nl
+        if abs(den) < 0.1:      # nearly singular update: plain modified Newton again
+            self.hist = []
+            return self.integ._lu.solve(-ev.rf)
+        du /= den
+        return du
+
+    def accepted(self, alpha, du, ev, ev_new):
+        integ = self.integ
+        # refresh the factorization when the iteration does not contract fast
+        self.refresh = not integ.reuse or alpha < 1.0 or ev_new.rn > integ.contraction * ev.rn
+        if alpha == 1.0 and len(self.hist) < integ.broyden_memory:
+            self.hist.append((du, float(du @ du)))
+        else:
+            self.hist = []
+
+    def rejected(self):
+        # a reused factorization's step that does not descend: refactorize at the iterate
+        # and take a fresh Newton step instead of damping this one
+        self.refresh = True
+        self.hist = []
+
+    def failed(self):
+        self.integ.forget_factorization()
 
 
 #: the tolerance's scale is at most this many times the forces that move the tire
@@ -479,18 +551,6 @@ def _midpoint_basis(Dm, T1):
         mhat[n, 0], mhat[n, 1], mhat[n, 2] = m0, m1, m2
         dm_len[n] = L
     return Tm, mhat, dm_len
-
-
-@njit(cache=True)
-def _reduce(r6, T):
-    """Reduced residual (nn, 5): translations, and the director part projected on T."""
-    nn = r6.shape[0]
-    r5 = np.empty((nn, 5))
-    for n in range(nn):
-        r5[n, 0], r5[n, 1], r5[n, 2] = r6[n, 0], r6[n, 1], r6[n, 2]
-        for j in range(2):
-            r5[n, 3 + j] = T[n, 0, j] * r6[n, 3] + T[n, 1, j] * r6[n, 4] + T[n, 2, j] * r6[n, 5]
-    return r5
 
 
 @njit(cache=True)
