@@ -242,9 +242,4 @@ class TireOnRim:
     def fresh_factorization(self):
         """Forget the integrator's factorization, so that the next step depends on its
         state alone (bit-identical after a state is restored)."""
-        integ = self.integrator
-        forget = getattr(integ, "forget_factorization", None)
-        if forget is not None:
-            forget()
-        else:               # an integrator from before forget_factorization
-            integ._lu = None
+        self.integrator.forget_factorization()
