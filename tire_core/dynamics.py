@@ -159,9 +159,9 @@ class MidpointIntegrator:
     contraction : float
         Default 0.7.  A factorization costs as much as 10 to 20 iterations with it
         (10k unknowns), so a slowly contracting iteration with Broyden updates is cheaper
-        than a refresh: in the 20 km/h cleat run (96 x 20, bench/bench_cleat.py) 0.7 took
-        14 % less time per step than 0.2 at dt = 1e-4 s and 34 % less at 5e-4 s, with the
-        same solution to the Newton tolerance.
+        than a refresh: in the 20 km/h cleat run (96 x 20) 0.7 takes less time per step
+        than 0.2, with the same solution to the Newton tolerance (measured with
+        bench/bench_cleat.py).
     predictor : {"chord", "velocity"}
         Start of Newton's iteration.  "velocity": ``q_n + dt v_n``.  "chord" (default):
         ``q_n + dt (q_n - q_{n-1})/dt_{n-1}`` when the step continues the previous one (the
@@ -187,8 +187,8 @@ class MidpointIntegrator:
         Precision of PARDISO's factors (SuperLU: always double).  Default "single": the
         solve gives Newton's direction only, and its relative error of about 1e-5 is far
         below that of the reused tangent; convergence is judged on the double-precision
-        residual.  In the cleat run (96 x 20) it takes the same iterations and changes
-        the rim force by under 0.01 N, 15 % faster at dt = 1e-4 s and 18 % at 5e-4 s.
+        residual.  In the cleat run (96 x 20) it takes the same iterations, changes the
+        rim force by under 0.01 N, and is faster (bench/bench_cleat.py).
     line_search : LineSearch, optional
         Step length policy of Newton's iteration (:mod:`tire_core.newton`).  Default
         :class:`~tire_core.newton.Backtracking`: the regularised friction law saturates,

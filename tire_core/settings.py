@@ -150,9 +150,8 @@ class SolverSettings:
                          "at 40 km/h with 18 steps; README table 'Time step, mesh and cost'", "internal step dt")
     rtol: float = _setting(1e-3, "-", "> 0",
                            "Newton tolerance relative to the force scale (about 6.6 kN at 2.5 bar): in the 20 km/h "
-                           "cleat run it moves Fx and Fz by 0.08 % and 0.07 % of their range against 1e-6, under "
-                           "half the time-step error, in 1.5 instead of 5.8 iterations per step "
-                           "(bench/study_cleat.py)", "Newton tolerance rtol")
+                           "cleat run it moves Fx and Fz by less than the time-step error, in a quarter of the "
+                           "iterations of 1e-6 (bench/study_cleat.py prints the figures)", "Newton tolerance rtol")
     max_iterations: int = _setting(20, "-", "int >= 1", "Newton iterations allowed per internal step", "max_iterations")
     max_halvings: int = _setting(4, "-", "int >= 0",
                                  "halvings of a failing internal step before the communication step is refused", "max_halvings")
@@ -210,8 +209,8 @@ class Settings:
 class MeshSettings:
     """Resolution of the revolved tire mesh (:class:`tire_core.tire.Tire`)."""
     n_around: int = _setting(96, "-", "int >= 8",
-                             "tire_core default: Fz within 2.5 % of 128 x 26 on the cleat at 123 times real time "
-                             "(README table 'Time step, mesh and cost'; elements 21 mm long around)", "n_around")
+                             "tire_core default: elements 21 mm long around; its accuracy on the cleat against "
+                             "128 x 26 and its cost are in the README table 'Time step, mesh and cost'", "n_around")
     n_across: int = _setting(20, "-", "int >= 2", "elements across the section, bead to bead", "n_across")
 
     def __post_init__(self):
@@ -220,9 +219,9 @@ class MeshSettings:
 
 #: the standalone solver's mesh (tire_core.tire.build_tire, the CLIs)
 TIRE_CORE_MESH = MeshSettings(96, 20)
-#: the FMU's and the co-simulation's mesh: about 2600 unknowns at 38 times real time; the
-#: in-element contact points (4 per edge, 11 mm apart) resolve the 20 mm cleat that the
-#: 43 mm elements alone would not, Fz within 16 % of 128 x 26 (README table)
+#: the FMU's and the co-simulation's mesh: about 2600 unknowns; the in-element contact
+#: points (4 per edge, 11 mm apart) resolve the 20 mm cleat that the 43 mm elements alone
+#: would not (accuracy and cost: the README table 'Time step, mesh and cost')
 COSIM_MESH = MeshSettings(48, 10)
 
 #: FMU parameter name -> dotted setting name
