@@ -21,7 +21,7 @@ The penalty ``eps`` is a contact pressure per unit penetration [Pa/m = N/m^3].
 import numpy as np
 from numba import njit
 
-from .blocks import add_block, clear, scatter
+from .blocks import add_block, clear
 from .errors import ModelError
 from .road import CLEAT, FLAT, GRID, RAMP, SINE, STEP, closest_point, make_road, road_eval
 from .shape import shape
@@ -83,27 +83,28 @@ def contact_parameters(eps, inv_dt=0.0, mu=0.0, v_reg=0.05, cn=1.0, kt=0.0, ceil
     return par
 
 
-@njit(cache=True)
-def _surface_point(X, D, nodes, hh, Nk, chi):
-    """chi (3,) = sum_I N_I (phi_I + hh d_I), the outer surface at a contact point."""
+@njit(cache=True, inline='always')
+def _surface_point(X, D, nodes, hh, cpN, k, chi):
+    """chi (3,) = sum_I N_I (phi_I + hh d_I), the outer surface at contact point k
+    (shape functions cpN[k])."""
     for c in range(3):
         acc = 0.0
         for I in range(4):
-            acc += Nk[I] * (X[nodes[I], c] + hh * D[nodes[I], c])
+            acc += cpN[k, I] * (X[nodes[I], c] + hh * D[nodes[I], c])
         chi[c] = acc
 
 
-@njit(cache=True)
-def _surface_motion(Xa, Da, Xb, Db, nodes, hh, Nk, dchi):
+@njit(cache=True, inline='always')
+def _surface_motion(Xa, Da, Xb, Db, nodes, hh, cpN, k, dchi):
     """dchi (3,) = chi_b - chi_a, the motion of a contact point over the step."""
     for c in range(3):
         acc = 0.0
         for I in range(4):
-            acc += Nk[I] * ((Xb[nodes[I], c] + hh * Db[nodes[I], c]) - (Xa[nodes[I], c] + hh * Da[nodes[I], c]))
+            acc += cpN[k, I] * ((Xb[nodes[I], c] + hh * Db[nodes[I], c]) - (Xa[nodes[I], c] + hh * Da[nodes[I], c]))
         dchi[c] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _above(X, D, nodes, hh, ceiling):
     """True if every nodal surface point of the element is above ``ceiling`` (then so is
     every point of it: the shape functions are >= 0)."""
@@ -113,48 +114,50 @@ def _above(X, D, nodes, hh, ceiling):
     return zlow > ceiling
 
 
-@njit(cache=True)
-def _brush_trial(u0, dchi, n, tmp):
-    """The brush law's trial deflection: y = u0 + dchi into tmp[0], its part in the road's
+@njit(cache=True, inline='always')
+def _brush_trial(H0, ie, k, dchi, n, tmp):
+    """The brush law's trial deflection from the start deflection u0 = H0[ie, k] and the
+    motion dchi: y = u0 + dchi into tmp[0], its part in the road's
     tangent plane sv = P y into tmp[1] and its direction into tmp[2]; returns |sv|,
     u0.n and y.n."""
-    y, sv, uh = tmp[0], tmp[1], tmp[2]
     for c in range(3):
-        y[c] = u0[c] + dchi[c]
-    u0n = u0[0] * n[0] + u0[1] * n[1] + u0[2] * n[2]
-    yn = y[0] * n[0] + y[1] * n[1] + y[2] * n[2]
+        tmp[0, c] = H0[ie, k, c] + dchi[c]
+    u0n = H0[ie, k, 0] * n[0] + H0[ie, k, 1] * n[1] + H0[ie, k, 2] * n[2]
+    yn = tmp[0, 0] * n[0] + tmp[0, 1] * n[1] + tmp[0, 2] * n[2]
     for c in range(3):
-        sv[c] = y[c] - yn * n[c]
-    ul = np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2])
+        tmp[1, c] = tmp[0, c] - yn * n[c]
+    ul = np.sqrt(tmp[1, 0] * tmp[1, 0] + tmp[1, 1] * tmp[1, 1] + tmp[1, 2] * tmp[1, 2])
     for c in range(3):
-        uh[c] = sv[c] / ul if ul > 0.0 else 0.0
+        tmp[2, c] = tmp[1, c] / ul if ul > 0.0 else 0.0
     return ul, u0n, yn
 
 
-@njit(cache=True)
-def _brush_force(u0, dchi, n, ktw, cap, u1, ft, tmp):
-    """Brush law at one point: the end deflection u1 (3,) (the trial one, or mapped back
-    onto the Coulomb cap when sliding) and the friction force ft (3,) =
-    -ktw (P u0 + u1)/2, for the start deflection u0, the motion dchi, the road normal n,
+@njit(cache=True, inline='always')
+def _brush_force(H0, H1, ie, k, dchi, n, ktw, cap, ft, tmp):
+    """Brush law at point k of contact element ie: the end deflection u1 = H1[ie, k] (the
+    trial one, or mapped back onto the Coulomb cap when sliding) and the friction force
+    ft (3,) = -ktw (P u0 + u1)/2, for the start deflection u0 = H0[ie, k], the motion
+    dchi, the road normal n,
     the spring ktw = kt A [N/m] and the cap mu f_n / ktw [m]."""
-    ul, u0n, yn = _brush_trial(u0, dchi, n, tmp)
+    ul, u0n, yn = _brush_trial(H0, ie, k, dchi, n, tmp)
     sliding = ul > cap
     for c in range(3):
-        u1[c] = cap * tmp[2, c] if sliding else tmp[1, c]
-        ft[c] = -0.5 * ktw * (u0[c] - u0n * n[c] + u1[c])
+        u1 = cap * tmp[2, c] if sliding else tmp[1, c]
+        H1[ie, k, c] = u1
+        ft[c] = -0.5 * ktw * (H0[ie, k, c] - u0n * n[c] + u1)
 
 
-@njit(cache=True)
-def _brush_tangent(u0, dchi, n, Nm, ktw, cap, mwc, cn, Kc, tmp, dsd):
+@njit(cache=True, inline='always')
+def _brush_tangent(H0, ie, k, dchi, n, Nm, coef, Kc, tmp, dsd):
     """Add -d f_t / d chi_b of :func:`_brush_force` to Kc (3, 3): u0p = P u0 and
     u_tr = P y turn with the tangent plane (dn/dchi_b = cn Nm); sliding,
-    u1 = cap u_tr/|u_tr| with cap proportional to f_n (d f_n / d chi_b = -w cn n;
-    ``mwc = mu w cn``)."""
-    ul, u0n, yn = _brush_trial(u0, dchi, n, tmp)
-    y, uh = tmp[0], tmp[2]
+    u1 = cap u_tr/|u_tr| with cap proportional to f_n (d f_n / d chi_b = -w cn n);
+    coef = (ktw, cap, mu w cn, cn)."""
+    ktw, cap, mwc, cn = coef
+    ul, u0n, yn = _brush_trial(H0, ie, k, dchi, n, tmp)
     for c in range(3):
-        u0N = u0[0] * Nm[0, c] + u0[1] * Nm[1, c] + u0[2] * Nm[2, c]
-        yN = y[0] * Nm[0, c] + y[1] * Nm[1, c] + y[2] * Nm[2, c]
+        u0N = H0[ie, k, 0] * Nm[0, c] + H0[ie, k, 1] * Nm[1, c] + H0[ie, k, 2] * Nm[2, c]
+        yN = tmp[0, 0] * Nm[0, c] + tmp[0, 1] * Nm[1, c] + tmp[0, 2] * Nm[2, c]
         for r in range(3):
             Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
             du0 = -cn * (u0n * Nm[r, c] + n[r] * u0N)
@@ -166,27 +169,26 @@ def _brush_tangent(u0, dchi, n, Nm, ktw, cap, mwc, cn, Kc, tmp, dsd):
             if sliding:
                 acc = 0.0
                 for q in range(3):
-                    acc += ((1.0 if r == q else 0.0) - uh[r] * uh[q]) * dsd[q, c]
-                Kc[r, c] += 0.5 * ktw * cap / ul * acc - 0.5 * mwc * uh[r] * n[c]
+                    acc += ((1.0 if r == q else 0.0) - tmp[2, r] * tmp[2, q]) * dsd[q, c]
+                Kc[r, c] += 0.5 * ktw * cap / ul * acc - 0.5 * mwc * tmp[2, r] * n[c]
             else:
                 Kc[r, c] += 0.5 * ktw * dsd[r, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _slip(dchi, inv_dt, n, v_reg, tmp):
     """The slip rate v = dchi / dt into tmp[0], its tangential part s = (I - n n^T) v into
     tmp[1]; returns the regularised speed sqrt(|s|^2 + v_reg^2)."""
-    v, sv = tmp[0], tmp[1]
     for c in range(3):
-        sv[c] = dchi[c] * inv_dt
-        v[c] = sv[c]
-    sn = sv[0] * n[0] + sv[1] * n[1] + sv[2] * n[2]
+        tmp[1, c] = dchi[c] * inv_dt
+        tmp[0, c] = tmp[1, c]
+    sn = tmp[1, 0] * n[0] + tmp[1, 1] * n[1] + tmp[1, 2] * n[2]
     for c in range(3):
-        sv[c] -= sn * n[c]
-    return np.sqrt(sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2] + v_reg * v_reg)
+        tmp[1, c] -= sn * n[c]
+    return np.sqrt(tmp[1, 0] * tmp[1, 0] + tmp[1, 1] * tmp[1, 1] + tmp[1, 2] * tmp[1, 2] + v_reg * v_reg)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _viscous_force(dchi, inv_dt, n, mu, fn, v_reg, ft, tmp):
     """Velocity-regularised Coulomb friction ft (3,) = -mu f_n s / sqrt(|s|^2 + v_reg^2)."""
     den = _slip(dchi, inv_dt, n, v_reg, tmp)
@@ -194,15 +196,14 @@ def _viscous_force(dchi, inv_dt, n, mu, fn, v_reg, ft, tmp):
         ft[c] = -mu * fn * tmp[1, c] / den
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _viscous_tangent(dchi, inv_dt, n, Nm, mu, fn, w, cn, v_reg, Kc, tmp, dsd):
     """Add -d f_t / d chi_b of :func:`_viscous_force` to Kc (3, 3): through the slip rate
     v (1/dt), the turning tangent plane (dn, cn) and f_n (cn)."""
     den = _slip(dchi, inv_dt, n, v_reg, tmp)
-    v, sv = tmp[0], tmp[1]
-    vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2]
+    vn = tmp[0, 0] * n[0] + tmp[0, 1] * n[1] + tmp[0, 2] * n[2]
     for c in range(3):
-        vN = v[0] * Nm[0, c] + v[1] * Nm[1, c] + v[2] * Nm[2, c]
+        vN = tmp[0, 0] * Nm[0, c] + tmp[0, 1] * Nm[1, c] + tmp[0, 2] * Nm[2, c]
         for r in range(3):
             Pt = (1.0 if r == c else 0.0) - n[r] * n[c]
             dsd[r, c] = inv_dt * Pt - cn * (vn * Nm[r, c] + n[r] * vN)
@@ -210,19 +211,18 @@ def _viscous_tangent(dchi, inv_dt, n, Nm, mu, fn, w, cn, v_reg, Kc, tmp, dsd):
         for c in range(3):
             acc = 0.0
             for q in range(3):
-                Jf = ((1.0 if r == q else 0.0) * den * den - sv[r] * sv[q]) / (den * den * den)
+                Jf = ((1.0 if r == q else 0.0) * den * den - tmp[1, r] * tmp[1, q]) / (den * den * den)
                 acc += Jf * dsd[q, c]
-            Kc[r, c] += mu * fn * acc - cn * mu * w * sv[r] / den * n[c]
+            Kc[r, c] += mu * fn * acc - cn * mu * w * tmp[1, r] / den * n[c]
 
 
-@njit(cache=True)
-def _normal_tangent(road, x, y, n, H, g, cw, Nm, Kc):
+@njit(cache=True, inline='always')
+def _normal_tangent(kind, prm, grid, x, y, n, H, g, cw, Nm, Kc):
     """The penalty's tangent Kc (3, 3) = cw (n n^T + g dn/dchi) and dn/dchi into Nm
-    (3, 3), at the closest road point (x, y) with normal n and the Hessian H (2, 2) of
+    (3, 3), on the road (kind, prm, grid) at the closest road point (x, y) with normal n and the Hessian H (2, 2) of
     its search, for the gap g < 0; ``cw = cn eps A``.
 
     dn/dchi = (I - n n^T)/|m| [dm/dx, dm/dy] H^-1 [[1, 0, hx], [0, 1, hy]]."""
-    kind, prm, grid = road
     _, hx, hy, hxx, hxy, hyy = road_eval(kind, prm, grid, x, y)
     m = np.sqrt(1.0 + hx * hx + hy * hy)
     det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
@@ -250,32 +250,34 @@ def _normal_tangent(road, x, y, n, H, g, cw, Nm, Kc):
             Kc[r, c] = cw * (n[r] * n[c] + g * v / m)
 
 
-@njit(cache=True)
-def _add_point_force(f6, nodes, Nk, hh, fn, n, ft):
-    """Spread the point force fn n + ft on chi to the nodes: on phi_I N_I, on d_I hh N_I."""
+@njit(cache=True, inline='always')
+def _add_point_force(f6, nodes, cpN, k, hh, fn, n, ft):
+    """Spread the force fn n + ft on chi at point k to the nodes: on phi_I N_I, on d_I
+    hh N_I."""
     for I in range(4):
-        s = fn * Nk[I]
+        s = fn * cpN[k, I]
         for c in range(3):
-            fc = s * n[c] + Nk[I] * ft[c]
+            fc = s * n[c] + cpN[k, I] * ft[c]
             f6[nodes[I], c] += fc
             f6[nodes[I], 3 + c] += hh * fc
 
 
-@njit(cache=True)
-def _add_point_tangent(Ke, nodes, Nk, hh, T, TR, Kc, M):
-    """Add a point's Kc (3, 3) on chi to the element matrix Ke (20, 20): chi depends on
-    (phi_I, d_I) through N_I (I3, hh I3), so the nodal block is N_I N_J Kc (x)
-    [[1, hh], [hh, hh^2]], reduced with T (rows) and TR (columns)."""
+@njit(cache=True, inline='always')
+def _add_point_tangent(data, pe, nodes, cpN, k, hh, T, TR, Kc, M):
+    """Add Kc (3, 3) on chi at point k to the tangent data (element positions pe): chi
+    depends on (phi_I, d_I) through N_I (I3, hh I3), so the nodal block is
+    N_I N_J [[1, hh], [hh, hh^2]] (x) Kc, reduced with T (rows) and TR (columns).  M
+    (6, 6) is scratch."""
     for r in range(3):
         for c in range(3):
-            k = Kc[r, c]
-            M[r, c] = k
-            M[r, 3 + c] = hh * k
-            M[3 + r, c] = hh * k
-            M[3 + r, 3 + c] = hh * hh * k
+            v = Kc[r, c]
+            M[r, c] = v
+            M[r, 3 + c] = hh * v
+            M[3 + r, c] = hh * v
+            M[3 + r, 3 + c] = hh * hh * v
     for I in range(4):
         for J in range(4):
-            add_block(Ke, I, J, T[nodes[I]], TR[nodes[J]], Nk[I] * Nk[J], M)
+            add_block(data, pe, I, J, T, nodes[I], TR, nodes[J], cpN[k, I] * cpN[k, J], M)
 
 
 @njit(cache=True)
@@ -310,8 +312,11 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
     H : (H0, H1) the brush law's tread deflections (nc, npt, 3) at the start and the end
         of the step (H1 is zero for the points out of contact); empty without it
     """
+    # (unpacked once: an array taken from a tuple is a new reference, whose count numba
+    # changes atomically, a cost in the loop over the points)
     X, D, T, TR, Xa, Da, Xb, Db = cfg
     conn, elems, hhalf, cpN, cpw = geom
+    kind, prm, grid = road
     H0, H1 = H
     eps, mu = par[EPS], par[MU]
     law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
@@ -322,23 +327,20 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
     chi, dchi, ft = np.empty(3), np.empty(3), np.empty(3)
     tmp, dsd, Nm, Kc = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     M = np.empty((6, 6))
-    Ke = np.zeros((20, 20))
     for ie in range(elems.shape[0]):
         e = elems[ie]
         nodes = conn[e]
         hh = hhalf[ie]
         if not keep and _above(X, D, nodes, hh, par[CEILING]):
             continue
-        touched = False
         for k in range(cpN.shape[0]):
-            Nk = cpN[k]
-            _surface_point(X, D, nodes, hh, Nk, chi)
+            _surface_point(X, D, nodes, hh, cpN, k, chi)
             if keep:
                 cp_out[ie, k, 0], cp_out[ie, k, 1], cp_out[ie, k, 2], cp_out[ie, k, 3] = chi[0], chi[1], 0.0, 0.0
             # a point above the height field is out of contact: no closest point needed
-            if chi[2] > road_eval(road[0], road[1], road[2], chi[0], chi[1])[0]:
+            if chi[2] > road_eval(kind, prm, grid, chi[0], chi[1])[0]:
                 continue
-            x, y, g, n, Hr, ok = closest_point(road[0], road[1], road[2], chi[0], chi[1], chi[2])
+            x, y, g, n, Hr, ok = closest_point(kind, prm, grid, chi[0], chi[1], chi[2])
             if not ok:
                 stats[3] += 1.0
             if keep:
@@ -356,26 +358,22 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
             ktw = par[KT] * cpw[ie, k]
             cap = mu * fn / ktw if law == _BRUSH else 0.0
             if law != _NO_FRICTION:
-                _surface_motion(Xa, Da, Xb, Db, nodes, hh, Nk, dchi)
+                _surface_motion(Xa, Da, Xb, Db, nodes, hh, cpN, k, dchi)
             if law == _BRUSH:
-                _brush_force(H0[ie, k], dchi, n, ktw, cap, H1[ie, k], ft, tmp)
+                _brush_force(H0, H1, ie, k, dchi, n, ktw, cap, ft, tmp)
             elif law == _VISCOUS:
                 _viscous_force(dchi, par[INV_DT], n, mu, fn, par[V_REG], ft, tmp)
             for c in range(3):
                 stats[4 + c] += ft[c]
-            _add_point_force(f6, nodes, Nk, hh, fn, n, ft)
+            _add_point_force(f6, nodes, cpN, k, hh, fn, n, ft)
             if not want_tangent:
                 continue
-            _normal_tangent(road, x, y, n, Hr, g, par[CN] * w, Nm, Kc)
+            _normal_tangent(kind, prm, grid, x, y, n, Hr, g, par[CN] * w, Nm, Kc)
             if law == _BRUSH:
-                _brush_tangent(H0[ie, k], dchi, n, Nm, ktw, cap, mu * w * par[CN], par[CN], Kc, tmp, dsd)
+                _brush_tangent(H0, ie, k, dchi, n, Nm, (ktw, cap, mu * w * par[CN], par[CN]), Kc, tmp, dsd)
             elif law == _VISCOUS:
                 _viscous_tangent(dchi, par[INV_DT], n, Nm, mu, fn, w, par[CN], par[V_REG], Kc, tmp, dsd)
-            _add_point_tangent(Ke, nodes, Nk, hh, T, TR, Kc, M)
-            touched = True
-        if touched:
-            scatter(Ke, pos[e], data)
-            clear(Ke)
+            _add_point_tangent(data, pos[e], nodes, cpN, k, hh, T, TR, Kc, M)
 
 
 class Contact:

@@ -15,7 +15,7 @@ Array shapes are noted next to each argument: ``ne`` elements, ``nn`` nodes,
 import numpy as np
 from numba import njit
 
-from .blocks import add_block, clear, scatter
+from .blocks import LOCAL_POS, add_iso_block, clear, scatter
 from .shape import (FORM_COLS, FORM_PTR, FORM_ROWS, FORM_VALS, N_GP, N_STRAIN,
                     XI_GAUSS, W_GAUSS, shape)
 
@@ -135,8 +135,9 @@ def _strains(kin, s0e, s):
 
 
 @njit(cache=True)
-def _gradients(kin, B):
-    """Strain gradients B (NF, 8, 3), ``B_k = C_k X``, from the kinematic vectors.
+def _gradient_entries(kin, g, I, c):
+    """The entries of the strain gradients ``B_k = C_k X`` at Gauss point g for node I,
+    component c: B_0..7 along phi_I, then B_3..7 along d_I (B_0..2 do not depend on d).
 
     The forms C_k of :mod:`tire_core.shape` are outer products of shape-function vectors
     (membrane ``1/2 a_a.a_b``, bending ``a_a.d_,b``, tying-point shear ``a.d``), so
@@ -144,34 +145,32 @@ def _gradients(kin, B):
     tying points): no sparse loop over the 704 form entries.
     """
     dN, tyN, tydN, tyw = _DN, _TYN, _TYDN, _TYW
-    at, dt = kin[KIN_A], kin[KIN_D]
+    u1 = dN[g, 0, I]
+    u2 = dN[g, 1, I]
+    a1, a2, d1, d2 = kin[g, 0, c], kin[g, 1, c], kin[g, 2, c], kin[g, 3, c]
+    wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
+    at, dt = KIN_A, KIN_D
+    return (u1 * a1, u2 * a2, u1 * a2 + u2 * a1, u1 * d1, u2 * d2, u1 * d2 + u2 * d1,
+            wA * tydN[0, I] * kin[dt, 0, c] + wC * tydN[1, I] * kin[dt, 1, c],
+            wD * tydN[2, I] * kin[dt, 2, c] + wB * tydN[3, I] * kin[dt, 3, c],
+            u1 * a1, u2 * a2, u2 * a1 + u1 * a2,
+            wA * tyN[0, I] * kin[at, 0, c] + wC * tyN[1, I] * kin[at, 1, c],
+            wD * tyN[2, I] * kin[at, 2, c] + wB * tyN[3, I] * kin[at, 3, c])
+
+
+@njit(cache=True)
+def _gradients(kin, B):
+    """Strain gradients B (NF, 8, 3) from the kinematic vectors (:func:`_gradient_entries`)."""
     for g in range(N_GP):
         o = N_STRAIN * g
-        a1 = kin[g, 0]
-        a2 = kin[g, 1]
-        d1 = kin[g, 2]
-        d2 = kin[g, 3]
-        wA, wC, wD, wB = tyw[g, 0], tyw[g, 1], tyw[g, 2], tyw[g, 3]
         for I in range(4):
-            u1 = dN[g, 0, I]
-            u2 = dN[g, 1, I]
             for c in range(3):
-                B[o, I, c] = u1 * a1[c]
-                B[o, 4 + I, c] = 0.0
-                B[o + 1, I, c] = u2 * a2[c]
-                B[o + 1, 4 + I, c] = 0.0
-                B[o + 2, I, c] = u1 * a2[c] + u2 * a1[c]
-                B[o + 2, 4 + I, c] = 0.0
-                B[o + 3, I, c] = u1 * d1[c]
-                B[o + 3, 4 + I, c] = u1 * a1[c]
-                B[o + 4, I, c] = u2 * d2[c]
-                B[o + 4, 4 + I, c] = u2 * a2[c]
-                B[o + 5, I, c] = u1 * d2[c] + u2 * d1[c]
-                B[o + 5, 4 + I, c] = u2 * a1[c] + u1 * a2[c]
-                B[o + 6, I, c] = wA * tydN[0, I] * dt[0, c] + wC * tydN[1, I] * dt[1, c]
-                B[o + 6, 4 + I, c] = wA * tyN[0, I] * at[0, c] + wC * tyN[1, I] * at[1, c]
-                B[o + 7, I, c] = wD * tydN[2, I] * dt[2, c] + wB * tydN[3, I] * dt[3, c]
-                B[o + 7, 4 + I, c] = wD * tyN[2, I] * at[2, c] + wB * tyN[3, I] * at[3, c]
+                b0, b1, b2, b3, b4, b5, b6, b7, e3, e4, e5, e6, e7 = _gradient_entries(kin, g, I, c)
+                B[o, I, c], B[o + 1, I, c], B[o + 2, I, c], B[o + 3, I, c] = b0, b1, b2, b3
+                B[o + 4, I, c], B[o + 5, I, c], B[o + 6, I, c], B[o + 7, I, c] = b4, b5, b6, b7
+                B[o, 4 + I, c], B[o + 1, 4 + I, c], B[o + 2, 4 + I, c] = 0.0, 0.0, 0.0
+                B[o + 3, 4 + I, c], B[o + 4, 4 + I, c], B[o + 5, 4 + I, c] = e3, e4, e5
+                B[o + 6, 4 + I, c], B[o + 7, 4 + I, c] = e6, e7
 
 
 @njit(cache=True)
@@ -279,26 +278,31 @@ def element_force_tangent(Xe, s0e, Dwe):
 
 
 @njit(cache=True)
-def _force_noise(B, s, s0e, Dwe):
+def _force_noise(kin, s, s0e, Dwe):
     """The round-off size of one element's force, ``sum_k |D| |1/2 X.C_k X| |B_k|``
-    (before the factor eps), with |B_k| the largest entry of the strain gradient B
-    (NF, 8, 3) and s (NF,) the strains of the stress (see :func:`shell_assemble`)."""
+    (before the factor eps), with |B_k| the largest entry of the strain gradient at the
+    kinematic vectors kin (:func:`_gradient_entries`) and s (NF,) the strains of the
+    stress (see :func:`shell_assemble`)."""
     ne2 = 0.0
     for g in range(N_GP):
         o = N_STRAIN * g
+        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = 0.0
+        for I in range(4):
+            for c in range(3):
+                b0, b1, b2, b3, b4, b5, b6, b7, e3, e4, e5, e6, e7 = _gradient_entries(kin, g, I, c)
+                m0, m1, m2 = max(m0, abs(b0)), max(m1, abs(b1)), max(m2, abs(b2))
+                m3, m4, m5 = max(m3, abs(b3), abs(e3)), max(m4, abs(b4), abs(e4)), max(m5, abs(b5), abs(e5))
+                m6, m7 = max(m6, abs(b6), abs(e6)), max(m7, abs(b7), abs(e7))
+        bk = (m0, m1, m2, m3, m4, m5, m6, m7)
         for i in range(N_STRAIN):
             sa = 0.0
             for j in range(N_STRAIN):
                 sa += abs(Dwe[g, i, j]) * abs(s[o + j] + s0e[o + j])
-            bmax = 0.0
-            for a in range(8):
-                for c in range(3):
-                    bmax = max(bmax, abs(B[o + i, a, c]))
-            ne2 += sa * bmax
+            ne2 += sa * bk[i]
     return ne2
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _blend(s, s_prev_e, aa, bb):
     """The strains of the stress in place: ``s = aa s + bb s_prev`` (see
     :func:`shell_assemble`: aa = a + visc, bb = 1 - a - visc)."""
@@ -306,7 +310,7 @@ def _blend(s, s_prev_e, aa, bb):
         s[k] = aa * s[k] + bb * s_prev_e[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _add_force(kin, S, nodes, P, f6):
     """Add the element force ``f = sum_k S_k B_k`` to f6 (nn, 6), with the stress
     resultants S (NF,) and the kinematic vectors kin of the strain gradients.
@@ -383,7 +387,6 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     s = np.empty(NF)
     S = np.empty(NF)
     kin = np.empty((N_KIN, 4, 3))
-    B = np.empty((NF, 8, 3))
     P = np.empty((N_GP, 4, 3))
     Wtot = 0.0
     for e in range(conn.shape[0]):
@@ -401,8 +404,7 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
         _gather(XL, DL, nodes, Xe)
         _kinematics(Xe, kin)
         if want_noise:
-            _gradients(kin, B)
-            noise[0] += (2.2e-16 * _force_noise(B, s, s0[e], Dw[e])) ** 2
+            noise[0] += (2.2e-16 * _force_noise(kin, s, s0[e], Dw[e])) ** 2
         _add_force(kin, S, nodes, P, f6)
     return Wtot
 
@@ -432,7 +434,7 @@ def _reduce_gradients(B, nodes, T, Br):
                                         + B[k, 4 + I, 2] * T[n, 2, j])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _material_tangent(Br, BrL, Dwe, c, same, DB, K):
     """K (20, 20) = c sum_g BrL_g^T Dwe_g Br_g, the material part of the reduced tangent
     (symmetric when ``same``, BrL = Br: its upper triangle is computed and mirrored)."""
@@ -466,37 +468,18 @@ def _material_tangent(Br, BrL, Dwe, c, same, DB, K):
 
 
 @njit(cache=True)
-def _geometric_tangent(S, a, nodes, TL, TR, G, M, K):
+def _geometric_tangent(S, a, nodes, TL, TR, G, K):
     """Add the geometric part ``a sum_k S_k C_k (x) I3`` of the tangent to K (20, 20),
-    reduced with the left and right nodal bases.  G (8, 8) and M (6, 6) are scratch; M
-    is zero off the diagonals of its 3x3 blocks."""
+    reduced with the left and right nodal bases; G (8, 8) is scratch."""
     clear(G)
     for k in range(NF):
         for p in range(FORM_PTR[k], FORM_PTR[k + 1]):
             G[FORM_ROWS[p], FORM_COLS[p]] += a * S[k] * FORM_VALS[p]
+    Kf = K.reshape(400)
     for I in range(4):
         for J in range(4):
-            for c in range(3):
-                M[c, c] = G[I, J]
-                M[c, 3 + c] = G[I, 4 + J]
-                M[3 + c, c] = G[4 + I, J]
-                M[3 + c, 3 + c] = G[4 + I, 4 + J]
-            add_block(K, I, J, TL[nodes[I]], TR[nodes[J]], 1.0, M)
-
-
-@njit(cache=True)
-def _element_tangent(B, BL, S, Dwe, nodes, TL, TR, a, c, same, work):
-    """The reduced element tangent into ``work[5]`` (K, 20x20): material part
-    ``c BrL^T D Br`` (c = a + visc) and geometric part, from the strain gradients B at
-    q_R and BL at q_L (ignored when ``same``).  work: (Br, BrL, DB, G, M, K) scratch."""
-    Br, BrL, DB, G, M, K = work
-    _reduce_gradients(B, nodes, TR, Br)
-    if same:
-        BrL = Br
-    else:
-        _reduce_gradients(BL, nodes, TL, BrL)
-    _material_tangent(Br, BrL, Dwe, c, same, DB, K)
-    _geometric_tangent(S, a, nodes, TL, TR, G, M, K)
+            g = (G[I, J], G[I, 4 + J], G[4 + I, J], G[4 + I, 4 + J])
+            add_iso_block(Kf, LOCAL_POS, I, J, TL, nodes[I], TR, nodes[J], g)
 
 
 @njit(cache=True)
@@ -552,31 +535,35 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     kin, kinL = np.empty((N_KIN, 4, 3)), np.empty((N_KIN, 4, 3))
     B, BL = np.empty((NF, 8, 3)), np.empty((NF, 8, 3))
     P = np.empty((N_GP, 4, 3))
-    work = (np.empty((NF, 20)), np.empty((NF, 20)), np.empty((N_STRAIN, 20)), np.empty((8, 8)), np.zeros((6, 6)),
-            np.empty((20, 20)))
+    Br, BrL, DB = np.empty((NF, 20)), np.empty((NF, 20)), np.empty((N_STRAIN, 20))
+    G, K = np.empty((8, 8)), np.empty((20, 20))
     Wtot = 0.0
     for e in range(conn.shape[0]):
         nodes = conn[e]
         _gather(XR, DR, nodes, Xe)
         _kinematics(Xe, kin)
         _strains(kin, s0[e], s)
-        # (the gradients at q_R enter the tangent only, and the force too when L = R)
-        if want_tangent or same:
-            _gradients(kin, B)
         Wtot += _stresses(s, Dw[e], S)
-        kL, BLe = kin, B
+        kL = kin
         if not same:
             _blend(s, s_prev[e], a + visc, 1.0 - a - visc)
             _stresses(s, Dw[e], S)
             _gather(XL, DL, nodes, Xe)
             _kinematics(Xe, kinL)
-            _gradients(kinL, BL)
-            kL, BLe = kinL, BL
-        noise[0] += (2.2e-16 * _force_noise(BLe, s, s0[e], Dw[e])) ** 2
+            kL = kinL
+        noise[0] += (2.2e-16 * _force_noise(kL, s, s0[e], Dw[e])) ** 2
         _add_force(kL, S, nodes, P, f6)
-        if want_tangent:
-            _element_tangent(B, BLe, S, Dw[e], nodes, TL, TR, a, a + visc, same, work)
-            scatter(work[5], pos[e], data)
+        if not want_tangent:
+            continue
+        # material part (a + visc) BrL^T D Br and geometric part a sum_k S_k C_k
+        _gradients(kin, B)
+        _reduce_gradients(B, nodes, TR, Br)
+        if not same:
+            _gradients(kL, BL)
+            _reduce_gradients(BL, nodes, TL, BrL)
+        _material_tangent(Br, Br if same else BrL, Dw[e], a + visc, same, DB, K)
+        _geometric_tangent(S, a, nodes, TL, TR, G, K)
+        scatter(K, pos[e], data)
     return Wtot
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
-from .blocks import add_block, clear, scatter
+from .blocks import add_iso_block
 from .shape import XI_GAUSS, shape
 
 _GN = np.array([shape(*x)[0] for x in XI_GAUSS])     # (4 gp, 4 nodes)
@@ -69,14 +69,9 @@ class MassMatrix:
 def _mass_tangent(conn, me_phi, me_d, c, TL, TR, pos, data):
     """Add ``c P_L^T M P_R`` element by element: the nodal block of M is
     ``diag(M_phi,IJ I3, M_d,IJ I3)``."""
-    Ke = np.empty((20, 20))
-    M = np.zeros((6, 6))
     for e in range(conn.shape[0]):
-        clear(Ke)
+        pe = pos[e]
         for I in range(4):
             for J in range(4):
-                for k in range(3):
-                    M[k, k] = me_phi[e, I, J]
-                    M[3 + k, 3 + k] = me_d[e, I, J]
-                add_block(Ke, I, J, TL[conn[e, I]], TR[conn[e, J]], c, M)
-        scatter(Ke, pos[e], data)
+                add_iso_block(data, pe, I, J, TL, conn[e, I], TR, conn[e, J],
+                              (c * me_phi[e, I, J], 0.0, 0.0, c * me_d[e, I, J]))
