@@ -6,7 +6,7 @@ import pytest
 from tire_core import Isotropic, Section, ShellModel
 from tire_core.constraints import Constraints
 from tire_core.dynamics import DynamicState, MidpointIntegrator, simulate
-from tire_core.loads import Loads
+from tire_core.loads import Load, Loads
 from tire_core.mass import MassMatrix
 from tire_core.meshes import rectangle
 from tire_core.static import require_converged, solve_static
@@ -154,8 +154,9 @@ def test_midpoint_force_alone_would_not_conserve_the_pressure_energy():
     assert abs(integ.total_energy(s) - E0) / (2.0e5 * pressure.volume(st.X)) > 1e-8
 
 
-class _MidpointOnly:
-    """A pressure seen only through force/tangent/potential (no discrete gradient)."""
+class _MidpointOnly(Load):
+    """A pressure seen only through force/tangent/potential: the protocol's default
+    midpoint step, no discrete gradient."""
 
     def __init__(self, p):
         self.p, self.closure = p, p.closure

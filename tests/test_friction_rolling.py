@@ -97,7 +97,7 @@ def test_brush_law_sticks_as_a_spring_and_slides_at_the_coulomb_force():
     road = Flat(float((X[:, 2] + 0.002 * m.D0[:, 2])[0]) + g)
     con = Contact(m, road, eps, points=3, friction=mu, tread_stiffness=kt)
     loads = Loads(m).add(con)
-    nh = loads.history_size()
+    nh = loads.history_size
     N = eps * g * A
     cap = mu * N / (kt * A)
     dt = 1e-3

@@ -23,6 +23,7 @@ from numba import njit
 
 from .blocks import add_block, clear
 from .errors import ModelError
+from .loads import Load
 from .road import CLEAT, FLAT, GRID, RAMP, SINE, STEP, closest_point, make_road, road_eval
 from .shape import shape
 
@@ -376,7 +377,7 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
             _add_point_tangent(data, pos[e], nodes, cpN, k, hh, T, TR, Kc, M)
 
 
-class Contact:
+class Contact(Load):
     """Penalty contact of a shell with a rigid road (a load for the solvers).
 
     Parameters

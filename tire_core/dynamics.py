@@ -231,7 +231,7 @@ class MidpointIntegrator:
         self._lu = None       # the factorized Jacobian, kept from step to step (forget_factorization)
         self.linear = LinearSolver(linear_solver, linear_precision)
         self.size = float(np.ptp(model.X0, axis=0).max())
-        self.n_history = 0 if loads is None else int(loads.history_size())
+        self.n_history = 0 if loads is None else int(loads.history_size)
         self.held_trans = ~free[:, :3]
         self.held_dir = ~free[:, 3]
         if motion is not None:

@@ -9,9 +9,8 @@
 * line loads on element edges, force per unit reference length [N/m];
 * surface loads on elements, force per unit reference area [N/m^2] (self weight, snow).
 
-Other load types (inflation pressure, contact) provide the same two methods:
-``force(model, X, D, lam) -> (nn, 6)`` and ``tangent(model, X, D, T, lam, dofs, data)``,
-which adds ``-d f_ext / d u`` to the reduced tangent.
+Loads that depend on the configuration (inflation pressure, contact) are :class:`Load` objects:
+one protocol, for statics and for a midpoint step alike.
 """
 import numpy as np
 
@@ -28,6 +27,55 @@ def _vec3(v, n, what):
     return a
 
 
+class Load:
+    """The protocol of a load that depends on the configuration (pressure, contact, or
+    your own), added to :class:`Loads` with :meth:`Loads.add`.
+
+    Statics evaluate
+
+    - ``force(model, X, D, lam) -> (nn, 6)``, the force on positions and directors at
+      load factor ``lam``;
+    - ``tangent(model, X, D, T, lam, dofs, data)``, which adds ``-d f / d u`` (reduced
+      through the nodal bases T) into the sparse tangent ``data`` of ``dofs``.
+
+    A midpoint step from (X0, D0) to (X1, D1) evaluates
+
+    - ``force_step(model, X0, D0, X1, D1, lam, dt, H0=None, H1=None) -> (nn, 6)``;
+    - ``tangent_step(model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None)``, which
+      adds ``-d f_step / d q_1``;
+
+    by default the force at the midpoint and half its tangent there; a load overrides
+    them where it has a discrete gradient (pressure) or a state (friction).  A load with
+    state carries ``history_size`` rows of 3 over steps: H0 is its state at the start of
+    the step, and H1, if given, receives it at the end.
+
+    Attributes: ``history_size`` (0), ``closure`` (quads the load couples besides the
+    elements, or None), ``balanced`` (False; True if the load has no resultant force or
+    moment, as a pressure on a closed cavity), and ``potential(X, lam)``, the energy the
+    load stores that the integrator counts (0.0 by default).
+    """
+    history_size = 0
+    closure = None
+    balanced = False
+
+    def force(self, model, X, D, lam):
+        raise NotImplementedError(f"{type(self).__name__} defines no force")
+
+    def tangent(self, model, X, D, T, lam, dofs, data):
+        raise NotImplementedError(f"{type(self).__name__} defines no tangent")
+
+    def potential(self, X, lam):
+        return 0.0
+
+    def force_step(self, model, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
+        return self.force(model, 0.5 * (X0 + X1), 0.5 * (D0 + D1), lam)
+
+    def tangent_step(self, model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
+        half = np.zeros_like(data)
+        self.tangent(model, 0.5 * (X0 + X1), 0.5 * (D0 + D1), TL, lam, dofs, half)
+        data += 0.5 * half
+
+
 class Loads:
     """Collection of load contributions for a model with ``n_nodes`` nodes."""
 
@@ -36,7 +84,7 @@ class Loads:
         nn = model.n_nodes
         self.dead = np.zeros((nn, 6))       # force on phi and d at lambda = 1
         self.moment = np.zeros((nn, 3))     # nodal moments at lambda = 1
-        self.extra = []                     # objects with force() and tangent()
+        self.extra = []                     # Load objects (pressure, contact, ...)
 
     def _nodes(self, nodes):
         idx = np.atleast_1d(np.asarray(nodes))
@@ -85,33 +133,37 @@ class Loads:
         return self
 
     def add(self, load):
-        """Add a configuration-dependent load (an object with ``force`` and ``tangent``)."""
+        """Add a configuration-dependent load, a :class:`Load`."""
+        if not isinstance(load, Load):
+            raise ModelError(f"a load added to Loads must be a tire_core.loads.Load (force, tangent, force_step, "
+                             f"tangent_step), not {type(load).__name__}")
         self.extra.append(load)
         return self
 
     # -- used by the solvers --------------------------------------------------------
     def coupling_quads(self):
         """Quads that loads couple besides the elements (pressure closures), (k, 4)."""
-        quads = [ld.closure for ld in self.extra if getattr(ld, "closure", None) is not None and len(ld.closure)]
+        quads = [ld.closure for ld in self.extra if ld.closure is not None and len(ld.closure)]
         return np.vstack(quads) if quads else None
 
+    @property
     def history_size(self):
         """Rows (of 3) of state that the loads carry over steps (the brush friction's
         tread deflections), stacked in the order the loads were added."""
-        return sum(getattr(ld, "history_size", 0) for ld in self.extra)
+        return sum(ld.history_size for ld in self.extra)
 
     def _histories(self, H0, H1):
         """Each load with its rows of H0 and H1 (None for a load without history)."""
         k = 0
         for ld in self.extra:
-            n = getattr(ld, "history_size", 0)
+            n = ld.history_size
             rows = slice(k, k + n)
             k += n
             yield ld, n, (None if H0 is None else H0[rows]), (None if H1 is None else H1[rows])
 
     def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None, split=False):
-        """External force for a time step from (X0, D0) to (X1, D1): at the midpoint, or a
-        load's own ``force_step`` (a discrete gradient, friction) where it has one.  H0
+        """External force for a time step from (X0, D0) to (X1, D1): the dead loads and
+        moments at the midpoint, and each load's ``force_step``.  H0
         (history_size(), 3): the loads' state at the start (None: zero); H1, if given,
         receives it at the end.
 
@@ -123,39 +175,28 @@ class Loads:
             f[:, 3:] += lam * np.cross(self.moment, Dm)
         fb = np.zeros_like(f) if split else None
         for ld, n, h0, h1 in self._histories(H0, H1):
-            if n:
-                fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1)
-            elif hasattr(ld, "force_step"):
-                fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt)
-            else:
-                fl = ld.force(self.model, Xm, Dm, lam)
+            fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1)
             f += fl
-            if split and getattr(ld, "balanced", False):
+            if split and ld.balanced:
                 fb += fl
         return (f, fb) if split else f
 
     def add_tangent_step(self, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
-        """Add ``-d f_ext / d q_{n+1}`` of :meth:`force_step` into the tangent data: a load's
-        own ``tangent_step``, else half its tangent at the midpoint."""
-        Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
-        half = np.zeros_like(data)
-        self._moment_tangent(TL, lam, dofs, half)
+        """Add ``-d f_ext / d q_{n+1}`` of :meth:`force_step` into the tangent data (each
+        load's ``tangent_step``)."""
+        if np.any(self.moment):
+            half = np.zeros_like(data)
+            self._moment_tangent(TL, lam, dofs, half)
+            data += 0.5 * half
         for ld, n, h0, _ in self._histories(H0, None):
-            if n:
-                ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, h0)
-            elif hasattr(ld, "tangent_step"):
-                ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data)
-            else:
-                ld.tangent(self.model, Xm, Dm, TL, lam, dofs, half)
-        data += 0.5 * half
+            ld.tangent_step(self.model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, h0)
 
     def potential(self, X, lam):
         """Potential energy of the dead forces and of pressures on closed cavities [J]
         (nodal moments have none in general and are not counted)."""
         V = -lam * float(np.sum(self.dead[:, :3] * (X - self.model.X0)))
         for ld in self.extra:
-            if hasattr(ld, "potential"):
-                V += ld.potential(X, lam)
+            V += ld.potential(X, lam)
         return V
 
     def force(self, X, D, lam):

@@ -17,6 +17,7 @@ from numba import njit
 
 from .blocks import solve3
 from .errors import ModelError
+from .loads import Load
 from .shape import XI_GAUSS, shape
 
 _GN = np.array([shape(*x)[0] for x in XI_GAUSS])     # (4 gp, 4 nodes)
@@ -94,7 +95,7 @@ def assemble_pressure(X, conn, p, GN, GD1, GD2, pos, f6, data, want_tangent):
                         data[q] -= v0
 
 
-class Pressure:
+class Pressure(Load):
     """Uniform pressure p [Pa] on a set of elements, pushing along a_1 x a_2.
 
     Parameters
@@ -172,7 +173,7 @@ class Pressure:
         """-p V, the potential of the pressure on a closed cavity [J]."""
         return -self._p(lam) * self.volume(X)
 
-    def force_step(self, model, X0, D0, X1, D1, lam, dt=None):
+    def force_step(self, model, X0, D0, X1, D1, lam, dt=None, H0=None, H1=None):
         """Force for a time step from X0 to X1 that keeps energy and momenta.
 
         ``p grad V(X_mid)`` misses ``p (V1 - V0)`` by a term of third order.  A correction
