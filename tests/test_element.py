@@ -11,7 +11,8 @@ from scipy.spatial.transform import Rotation
 
 from conftest import fd_static_tangent, random_state
 from tire_core import Isotropic, Orthotropic, Section, ShellModel
-from tire_core.assembly import DofMap, internal, reduce_force
+from tire_core.assembly import DofMap, internal
+from tire_core.newton import reduce_force
 from tire_core.constraints import Constraints
 from tire_core.director import nodal_bases, update_directors
 from tire_core.element import element_force_tangent, element_strains

@@ -7,10 +7,11 @@ import pytest
 from tire_core import Isotropic, ModelError, Section, ShellModel
 from tire_core.contact import Contact
 from tire_core.director import nodal_bases, update_directors
-from tire_core.dynamics import MidpointIntegrator
+from tire_core.dynamics import MidpointIntegrator, StepStart
 from tire_core.element import element_strains
 from tire_core.loads import Loads
 from tire_core.meshes import rectangle
+from tire_core.newton import State
 from tire_core.road import Flat, Sine
 from tire_core.rolling import RollingSetup, cleat_setup, run
 from tire_core.tire import build_tire
@@ -49,8 +50,9 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(cas
     E0 = element_strains(X0, D0, m.conn, m.s0)
     H0 = u0 * rng.normal(size=(integ.n_history, 3))
     H1 = np.zeros_like(H0)
-    r5, _, data, _, _ = integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, True, None, None, H0)
-    integ._residual(X0, D0, V0, W0, X1, D1, T1, E0, dt, 1.0, False, None, None, H0, H1)
+    start = StepStart(X0, D0, V0, W0, E0, H0, dt, 1.0)
+    r5, _, data, _, _ = integ.tangent(start, State(X1, D1, T1))
+    integ.residual(start, State(X1, D1, T1), H1=H1)
     assert con.active_points > 20
     if mu and law == "brush" and kt < 1e10:
         # sticking: about the spring force kt A (0 + 0.3 mm)/2 on the 0.01 m^2 plate
@@ -73,8 +75,8 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(cas
         f = du.reshape(-1, 5)
         Dp, Tp = update_directors(D1, T1, f[:, 3:])
         Dq, Tq = update_directors(D1, T1, -f[:, 3:])
-        rp = integ._residual(X0, D0, V0, W0, X1 + f[:, :3], Dp, Tp, E0, dt, 1.0, False, None, None, H0)[0].ravel()
-        rq = integ._residual(X0, D0, V0, W0, X1 - f[:, :3], Dq, Tq, E0, dt, 1.0, False, None, None, H0)[0].ravel()
+        rp = integ.residual(start, State(X1 + f[:, :3], Dp, Tp))[0].ravel()
+        rq = integ.residual(start, State(X1 - f[:, :3], Dq, Tq))[0].ravel()
         Kfd[:, j] = (rp - rq) / (2 * h)
     # entry-wise relative error (floored at 1e-4 of the largest entry, the finite
     # difference noise), so that the small director couplings count too

@@ -33,7 +33,10 @@ def tangent(setup):
     dt = 1e-4
     E0 = element_strains(st.X, st.D, m.conn, m.s0)
     X1 = st.X + dt * st.V
-    data = integ._residual(st.X, st.D, st.V, st.W, X1, st.D, st.T, E0, dt, 1.0, True)[2]
+    from tire_core.dynamics import StepStart
+    from tire_core.newton import State
+    start = StepStart(st.X, st.D, st.V, st.W, E0, np.zeros((integ.n_history, 3)), dt, 1.0)
+    data = integ.tangent(start, State(X1, st.D, st.T))[2]
     return integ.dofs.matrix(data).tocsr()
 
 

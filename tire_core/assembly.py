@@ -81,14 +81,6 @@ class DofMap:
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_free, self.n_free))
 
 
-def reduce_force(f6, T):
-    """Reduced nodal forces (nn, 5) from 6-vector forces: ``P^T f``."""
-    out = np.empty((f6.shape[0], 5))
-    out[:, :3] = f6[:, :3]
-    out[:, 3:] = np.einsum("ncj,nc->nj", T, f6[:, 3:])
-    return out
-
-
 def internal(model, X, D, T, dofs=None, want_tangent=True, noise=None):
     """Internal force (nn, 6), reduced tangent data (or None) and strain energy.
 

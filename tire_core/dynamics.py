@@ -379,15 +379,6 @@ class MidpointIntegrator:
             return r5, r6, data, scale, noise_est
         return r5, r6, data, scale, float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(x.X, x.D, dt)))
 
-    def _residual(self, X0, D0, V0, W0, X1, D1, T1, E0, dt, lam, want_tangent, noise_est=None, E1=None, H0=None,
-                  H1=None):
-        """The positional form of before issue 14, for the tests that still call it
-        (tests/test_linsolve.py, tests/test_friction_rolling.py); use :meth:`residual`
-        and :meth:`tangent`.  Returns r5, r6, data, scale, noise."""
-        H0 = np.zeros((self.n_history, 3)) if H0 is None else H0
-        start = StepStart(X0, D0, V0, W0, E0, H0, dt, lam)
-        return self._evaluate(start, State(X1, D1, T1), want_tangent, noise_est, E1, H1)
-
     def _noise(self, start, x):
         """The round-off size of the residual at x alone (as :meth:`residual` estimates
         it): the shell force's and the inertia term's."""
