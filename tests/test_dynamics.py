@@ -161,7 +161,7 @@ class _MidpointOnly(Load):
     def __init__(self, p):
         self.p, self.closure = p, p.closure
 
-    def force(self, *a):
+    def force(self, *a, report=None):
         return self.p.force(*a)
 
     def tangent(self, *a):

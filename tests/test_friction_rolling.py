@@ -52,13 +52,15 @@ def test_step_jacobian_with_contact_and_friction_matches_central_differences(cas
     H1 = np.zeros_like(H0)
     start = StepStart(X0, D0, V0, W0, E0, H0, dt, 1.0)
     r5, _, data, _, _ = integ.tangent(start, State(X1, D1, T1))
-    integ.residual(start, State(X1, D1, T1), H1=H1)
-    assert con.active_points > 20
+    report = {}
+    integ.residual(start, State(X1, D1, T1), H1=H1, report=report)
+    cs = report["contact"]
+    assert cs.points > 20
     if mu and law == "brush" and kt < 1e10:
         # sticking: about the spring force kt A (0 + 0.3 mm)/2 on the 0.01 m^2 plate
-        assert np.linalg.norm(con.friction_force) > 0.5 * kt * 0.01 * 0.3e-3 / 2
+        assert np.linalg.norm(cs.friction_force) > 0.5 * kt * 0.01 * 0.3e-3 / 2
     elif mu:
-        assert np.linalg.norm(con.friction_force) > 0.1 * con.normal_force * mu
+        assert np.linalg.norm(cs.friction_force) > 0.1 * cs.normal_force * mu
     if law == "brush" and mu:
         assert integ.n_history == con.elements.size * 9
         moved = np.linalg.norm(H1, axis=1).max()

@@ -111,7 +111,7 @@ def test_impulse_of_the_rim_force_balances_momentum_and_contact():
         f_rim_on_tire = info.reaction[tire.bead, :3].sum(axis=0)
         nonlocal imp_rim, imp_contact
         imp_rim = imp_rim + dt * f_rim_on_tire
-        imp_contact = imp_contact + dt * np.array([0.0, 0.0, contact.normal_force])
+        imp_contact = imp_contact + dt * np.array([0.0, 0.0, info.loads["contact"].normal_force])
         prev[0] = s
     end = simulate(integ, st, dt, 0.01, callback=record)
     P1 = integ.mass.linear_momentum(end.V)

@@ -119,8 +119,7 @@ def test_contact_tangent_matches_central_differences(road, rng):
     shell_only = NewtonSolver(model, None, Constraints(model.n_nodes))
     Xr, D, T = random_state(model, rng, pos_amp=0.002, rot_amp=0.05, rigid=False)
     Xr[:, 2] -= 0.001
-    contact.force(model, Xr, D, 1.0)
-    assert contact.active_points >= 4
+    assert contact.statistics(Xr, D).points >= 4
 
     def contact_part(st, tangent):
         a, b = with_contact.residual(st, 1.0, tangent), shell_only.residual(st, 1.0, tangent)
@@ -159,8 +158,7 @@ def test_plate_on_flat_ground_carries_its_load_by_contact():
     loads = Loads(model).surface_load(np.arange(model.n_elements), [0, 0, -q]).add(contact)
     cons = Constraints(model.n_nodes).fix([0], "xy").fix([2], "y")
     res = require_converged(solve_static(model, loads, cons, steps=4))
-    contact.force(model, res.state.X, res.state.D, 1.0)
-    assert np.isclose(contact.normal_force, q * 0.2 * 0.1, rtol=1e-8)
+    assert np.isclose(contact.statistics(res.state.X, res.state.D).normal_force, q * 0.2 * 0.1, rtol=1e-8)
     # bottom face (chi = phi - h/2) at q / eps below the ground everywhere
     assert np.allclose(res.state.X[:, 2] - 0.005, ground - q / eps, rtol=0, atol=1e-9)
 
@@ -193,8 +191,10 @@ def test_contact_element_skip_changes_nothing(name, rng, monkeypatch):
     D1, T1 = D0, T0
 
     def evaluate():
-        f = contact.force_step(model, X0, D0, X1, D1, 1.0, 1e-4)
-        st = contact.stats.copy()
+        report = {}
+        f = contact.force_step(model, X0, D0, X1, D1, 1.0, 1e-4, report=report)
+        cs = report["contact"]
+        st = np.array([cs.points, cs.normal_force, cs.max_penetration, cs.unconverged, *cs.friction_force])
         data = np.zeros(dofs.nnz)
         contact.tangent_step(model, X0, D0, X1, D1, T1, T1, 1.0, 1e-4, dofs, data)
         return f, st, data

@@ -18,6 +18,8 @@ adds points inside the element (the paper's outlook).
 
 The penalty ``eps`` is a contact pressure per unit penetration [Pa/m = N/m^3].
 """
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
@@ -377,6 +379,21 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
             _add_point_tangent(data, pos[e], nodes, cpN, k, hh, T, TR, Kc, M)
 
 
+@dataclass(frozen=True)
+class ContactStats:
+    """What the contact did at one evaluation (the converged iterate of a step: the
+    step's :attr:`~tire_core.dynamics.StepInfo.loads`)."""
+    points: int                     # contact points in contact
+    normal_force: float             # total vertical contact force [N]
+    max_penetration: float          # largest penetration [m]
+    unconverged: int                # points whose closest-point iteration did not converge
+    friction_force: np.ndarray      # (3,) total friction force [N]
+
+    @classmethod
+    def from_array(cls, a):
+        return cls(int(a[0]), float(a[1]), float(a[2]), int(a[3]), a[4:7].copy())
+
+
 class Contact(Load):
     """Penalty contact of a shell with a rigid road (a load for the solvers).
 
@@ -419,6 +436,9 @@ class Contact(Load):
         viscous, which smooths stick into a steep slope (default 0.05 m/s).
     """
 
+    #: the key of this load's :class:`ContactStats` in a step's report (``StepInfo.loads``)
+    name = "contact"
+
     def __init__(self, model, road, penalty, elements=None, points=2, friction=0.0, v_reg=0.05,
                  friction_model="brush", tread_stiffness=DEFAULT_TREAD_STIFFNESS):
         if not np.isfinite(penalty) or penalty <= 0:
@@ -453,7 +473,6 @@ class Contact(Load):
             a2 = np.einsum("i,eic->ec", d2, P)
             w[:, k] = wt[k] * np.linalg.norm(np.cross(a1, a2), axis=1)
         self.cpw = w
-        self.stats = np.zeros(7)
 
     @property
     def history_size(self):
@@ -462,8 +481,11 @@ class Contact(Load):
         0 without friction or with the viscous law."""
         return self.elements.size * self.cpN.shape[0] if self.mu > 0 and self.friction_model == "brush" else 0
 
-    def _run(self, X, D, T, pos, f6, data, want_tangent, cp_out=None, step=None, cn=1.0, TR=None, H0=None, H1=None):
-        self.stats = np.zeros(7)
+    def _run(self, X, D, T, pos, f6, data, want_tangent, cp_out=None, step=None, cn=1.0, TR=None, H0=None, H1=None,
+             report=None):
+        """One pass of the kernel; ``report``, a dict if given, receives the
+        :class:`ContactStats` of this evaluation under ``self.name``."""
+        stats = np.zeros(7)
         r = self.road
         if cp_out is None:
             cp_out = np.zeros((0, 0, 4))
@@ -484,8 +506,10 @@ class Contact(Load):
         par = contact_parameters(self.penalty, inv_dt, mu, self.v_reg, cn, kt, road_ceiling(r))
         cfg = (X, D, T, T if TR is None else TR, Xa, Da, Xb, Db)
         geom = (self.model.conn, self.elements, self.hhalf, self.cpN, self.cpw)
-        assemble_contact(cfg, geom, (r.kind, r.params, r.grid), par, pos, f6, data, bool(want_tangent), self.stats,
+        assemble_contact(cfg, geom, (r.kind, r.params, r.grid), par, pos, f6, data, bool(want_tangent), stats,
                          cp_out, (H0, H1))
+        if report is not None:
+            report[self.name] = ContactStats.from_array(stats)
 
     def patch(self, X, D):
         """Contact points at a configuration: (x, y, pressure [Pa], gap [m]) of each, (n, 4).
@@ -496,24 +520,31 @@ class Contact(Load):
                   np.zeros((X.shape[0], 6)), np.zeros(0), False, out)
         return out.reshape(-1, 4)
 
-    def force(self, model, X, D, lam):
+    def force(self, model, X, D, lam, report=None):
         f6 = np.zeros((model.n_nodes, 6))
         T = np.zeros((model.n_nodes, 3, 2))
-        self._run(X, D, T, np.zeros((0, 20, 20), np.int64), f6, np.zeros(0), False)
+        self._run(X, D, T, np.zeros((0, 20, 20), np.int64), f6, np.zeros(0), False, report=report)
         return f6
+
+    def statistics(self, X, D):
+        """The :class:`ContactStats` of the normal contact at (X, D) (a static
+        configuration: no friction)."""
+        report = {}
+        self.force(self.model, X, D, 1.0, report=report)
+        return report[self.name]
 
     def tangent(self, model, X, D, T, lam, dofs, data):
         scratch = np.zeros((model.n_nodes, 6))
         self._run(X, D, T, dofs.pos, scratch, data, True)
 
-    def force_step(self, model, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
+    def force_step(self, model, X0, D0, X1, D1, lam, dt, H0=None, H1=None, report=None):
         """Contact over a time step: normal force at the midpoint, friction from the
         tangential motion.  The brush law's deflections: H0 (history_size, 3) at the start
         (None: zero), H1 receives those at the end (when given)."""
         f6 = np.zeros((model.n_nodes, 6))
         T = np.zeros((model.n_nodes, 3, 2))
         self._run(0.5 * (X0 + X1), 0.5 * (D0 + D1), T, np.zeros((0, 20, 20), np.int64), f6, np.zeros(0), False,
-                  step=(X0, D0, X1, D1, dt), H0=H0, H1=H1)
+                  step=(X0, D0, X1, D1, dt), H0=H0, H1=H1, report=report)
         return f6
 
     def tangent_step(self, model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
@@ -521,21 +552,3 @@ class Contact(Load):
         scratch = np.zeros((model.n_nodes, 6))
         self._run(0.5 * (X0 + X1), 0.5 * (D0 + D1), TL, dofs.pos, scratch, data, True, step=(X0, D0, X1, D1, dt),
                   cn=0.5, TR=TR, H0=H0)
-
-    @property
-    def active_points(self):
-        return int(self.stats[0])
-
-    @property
-    def normal_force(self):
-        """Total vertical contact force at the last evaluation [N]."""
-        return float(self.stats[1])
-
-    @property
-    def max_penetration(self):
-        return float(self.stats[2])
-
-    @property
-    def friction_force(self):
-        """Total friction force at the last evaluation [N] (3,)."""
-        return self.stats[4:7].copy()

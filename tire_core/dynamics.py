@@ -101,6 +101,7 @@ class MidpointEvaluation(Evaluation):
     r6: np.ndarray = None   # (nn, 6) residual
     E1: np.ndarray = None   # (ne, NF) strains at the iterate
     H1: np.ndarray = None   # (k, 3) state of the loads at the iterate
+    report: dict = None     # what the loads did at the iterate (tire_core.loads.Load)
 
 
 @dataclass
@@ -113,6 +114,8 @@ class StepInfo:
     reason: str = ""
     reaction: np.ndarray = None     # (nn, 6) residual at constrained unknowns: force of the supports on the shell
     status: str = ""                # Newton's stop (tire_core.newton: converged, round-off floor, ...)
+    loads: dict = None              # what the loads did at the converged iterate, by load name
+                                    # (the contact: tire_core.contact.ContactStats)
 
 
 class Motion(ABC):
@@ -291,7 +294,8 @@ class MidpointIntegrator:
         W1[self.held_dir] = 0.0
         new = DynamicState(t1, x.X, x.D, V1, W1, x.T, ev.H1 if self.n_history else None,
                            StepCarry(start.V, start.W, ev.E1))
-        return new, StepInfo(True, nr.iterations, nr.factorizations, nr.residuals, nr.message, ev.r6, nr.status)
+        return new, StepInfo(True, nr.iterations, nr.factorizations, nr.residuals, nr.message, ev.r6, nr.status,
+                             ev.report)
 
     def _start(self, state, dt):
         """The :class:`StepStart` of a step of ``dt`` from ``state``."""
@@ -328,13 +332,14 @@ class MidpointIntegrator:
         return State(X1, D1, T1)
 
     # -- the step residual ----------------------------------------------------------------
-    def residual(self, start, x, noise=None, E1=None, H1=None):
+    def residual(self, start, x, noise=None, E1=None, H1=None, report=None):
         """The step residual from ``start`` (:class:`StepStart`) at the end configuration
         ``x`` (:class:`~tire_core.newton.State`): reduced r5 (nn, 5), full r6 (nn, 6), the
         force scale, and the round-off size of the residual (``noise`` when given, else
         estimated).  ``E1`` (ne, NF), if given, receives the strains at x; ``H1`` (k, 3),
-        if given, the loads' state at x."""
-        r5, r6, _, scale, noise = self._evaluate(start, x, False, noise, E1, H1)
+        if given, the loads' state at x; ``report`` (dict), if given, what the loads did
+        at x."""
+        r5, r6, _, scale, noise = self._evaluate(start, x, False, noise, E1, H1, report)
         return r5, r6, scale, noise
 
     def tangent(self, start, x, noise=None):
@@ -342,7 +347,7 @@ class MidpointIntegrator:
         force scale, noise."""
         return self._evaluate(start, x, True, noise, None, None)
 
-    def _evaluate(self, start, x, want_tangent, noise_est, E1, H1):
+    def _evaluate(self, start, x, want_tangent, noise_est, E1, H1, report=None):
         m, dofs, dt = self.model, self.dofs, start.dt
         Xm = 0.5 * (start.X + x.X)
         Dm = 0.5 * (start.D + x.D)
@@ -365,7 +370,8 @@ class MidpointIntegrator:
         r6 = inertia + f6
         ext = balanced = np.zeros_like(f6)
         if self.loads is not None:
-            ext, balanced = self.loads.force_step(start.X, start.D, x.X, x.D, start.lam, dt, start.H, H1, split=True)
+            ext, balanced = self.loads.force_step(start.X, start.D, x.X, x.D, start.lam, dt, start.H, H1, split=True,
+                                                  report=report)
             r6 -= ext
         r5 = reduce_force(r6, Tm)
         if want_tangent:
@@ -419,9 +425,10 @@ class _MidpointStep(NewtonProblem):
     def evaluate(self, x):
         E1 = np.empty_like(self.start.E)
         H1 = np.zeros((self.integ.n_history, 3))
-        r5, r6, scale, _ = self.integ.residual(self.start, x, self.noise, E1, H1)
+        report = {}
+        r5, r6, scale, _ = self.integ.residual(self.start, x, self.noise, E1, H1, report)
         rf = r5.ravel()[self.free_flat]
-        return MidpointEvaluation(rf, float(np.linalg.norm(rf)), scale, self.noise, r6, E1, H1)
+        return MidpointEvaluation(rf, float(np.linalg.norm(rf)), scale, self.noise, r6, E1, H1, report)
 
     def converged(self, x, ev):
         return ev.rn <= max(self.integ.rtol * ev.scale, 1e-300) or self.integ.dofs.n_free == 0

@@ -278,7 +278,7 @@ friction_model, tread_stiffness, max_rim_acceleration, max_rim_angular_accelerat
         st = self.state.copy()
         b = self.tire.bead
         st.V[b], st.W[b] = self.rim.velocity(t0)
-        F = M = None
+        F = M = info = None
         iters = 0
         try:
             for k in range(n):
@@ -290,16 +290,14 @@ friction_model, tread_stiffness, max_rim_acceleration, max_rim_angular_accelerat
             raise ConvergenceError(f"communication step from t = {t0:.6g} s by {h:.3g} s failed in substep "
                                    f"{k + 1} of {n}: {exc}") from None
         self.state = st
-        self.outputs = self._outputs(st, (F, M), iters)
+        cs = info.loads[self.contact.name]
+        self.outputs = self._outputs(st, (F, M), iters, cs.friction_force + [0.0, 0.0, cs.normal_force], cs.points)
         return self.outputs
 
-    def _outputs(self, st, load, iterations, contact_force=None, contact_points=None):
+    def _outputs(self, st, load, iterations, contact_force, contact_points):
         c = self.rim.centre(st.t)
         T, W = self.integrator.energy(st)
         F, M = load
-        if contact_force is None:
-            contact_force = self.contact.friction_force + [0.0, 0.0, self.contact.normal_force]
-            contact_points = self.contact.active_points
         return {"force": np.asarray(F, float), "moment": np.asarray(M, float),
                 "contact_force": np.asarray(contact_force, float),
                 "deflection": self._deflection(st, c),

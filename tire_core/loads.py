@@ -33,32 +33,36 @@ class Load:
 
     Statics evaluate
 
-    - ``force(model, X, D, lam) -> (nn, 6)``, the force on positions and directors at
-      load factor ``lam``;
+    - ``force(model, X, D, lam, report=None) -> (nn, 6)``, the force on positions and
+      directors at load factor ``lam``;
     - ``tangent(model, X, D, T, lam, dofs, data)``, which adds ``-d f / d u`` (reduced
       through the nodal bases T) into the sparse tangent ``data`` of ``dofs``.
 
     A midpoint step from (X0, D0) to (X1, D1) evaluates
 
-    - ``force_step(model, X0, D0, X1, D1, lam, dt, H0=None, H1=None) -> (nn, 6)``;
+    - ``force_step(model, X0, D0, X1, D1, lam, dt, H0=None, H1=None, report=None) -> (nn, 6)``;
     - ``tangent_step(model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None)``, which
       adds ``-d f_step / d q_1``;
 
     by default the force at the midpoint and half its tangent there; a load overrides
     them where it has a discrete gradient (pressure) or a state (friction).  A load with
     state carries ``history_size`` rows of 3 over steps: H0 is its state at the start of
-    the step, and H1, if given, receives it at the end.
+    the step, and H1, if given, receives it at the end.  ``report``, a dict if given,
+    receives what the load did at this evaluation under its ``name`` (the contact its
+    :class:`~tire_core.contact.ContactStats`); a time step returns the report of its
+    converged iterate (:attr:`tire_core.dynamics.StepInfo.loads`).
 
     Attributes: ``history_size`` (0), ``closure`` (quads the load couples besides the
     elements, or None), ``balanced`` (False; True if the load has no resultant force or
     moment, as a pressure on a closed cavity), and ``potential(X, lam)``, the energy the
     load stores that the integrator counts (0.0 by default).
     """
+    name = "load"
     history_size = 0
     closure = None
     balanced = False
 
-    def force(self, model, X, D, lam):
+    def force(self, model, X, D, lam, report=None):
         raise NotImplementedError(f"{type(self).__name__} defines no force")
 
     def tangent(self, model, X, D, T, lam, dofs, data):
@@ -67,8 +71,8 @@ class Load:
     def potential(self, X, lam):
         return 0.0
 
-    def force_step(self, model, X0, D0, X1, D1, lam, dt, H0=None, H1=None):
-        return self.force(model, 0.5 * (X0 + X1), 0.5 * (D0 + D1), lam)
+    def force_step(self, model, X0, D0, X1, D1, lam, dt, H0=None, H1=None, report=None):
+        return self.force(model, 0.5 * (X0 + X1), 0.5 * (D0 + D1), lam, report=report)
 
     def tangent_step(self, model, X0, D0, X1, D1, TL, TR, lam, dt, dofs, data, H0=None):
         half = np.zeros_like(data)
@@ -161,21 +165,21 @@ class Loads:
             k += n
             yield ld, n, (None if H0 is None else H0[rows]), (None if H1 is None else H1[rows])
 
-    def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None, split=False):
+    def force_step(self, X0, D0, X1, D1, lam, dt, H0=None, H1=None, split=False, report=None):
         """External force for a time step from (X0, D0) to (X1, D1): the dead loads and
         moments at the midpoint, and each load's ``force_step``.  H0
         (history_size(), 3): the loads' state at the start (None: zero); H1, if given,
         receives it at the end.
 
         With ``split``, returns ``(f, f_balanced)``: the total and the part of the loads
-        that are balanced as a whole (``balanced`` True: a pressure on a closed cavity)."""
-        Xm, Dm = 0.5 * (X0 + X1), 0.5 * (D0 + D1)
+        that are balanced as a whole (``balanced`` True: a pressure on a closed cavity).
+        ``report``, a dict if given, receives each load's report (:class:`Load`)."""
         f = lam * self.dead
         if np.any(self.moment):
-            f[:, 3:] += lam * np.cross(self.moment, Dm)
+            f[:, 3:] += lam * np.cross(self.moment, 0.5 * (D0 + D1))
         fb = np.zeros_like(f) if split else None
         for ld, n, h0, h1 in self._histories(H0, H1):
-            fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1)
+            fl = ld.force_step(self.model, X0, D0, X1, D1, lam, dt, h0, h1, report=report)
             f += fl
             if split and ld.balanced:
                 fb += fl
@@ -199,13 +203,13 @@ class Loads:
             V += ld.potential(X, lam)
         return V
 
-    def force(self, X, D, lam):
-        """External force (nn, 6) at load factor lam."""
+    def force(self, X, D, lam, report=None):
+        """External force (nn, 6) at load factor lam; ``report`` as in :meth:`force_step`."""
         f = lam * self.dead
         if np.any(self.moment):
             f[:, 3:] += lam * np.cross(self.moment, D)
         for ld in self.extra:
-            f += ld.force(self.model, X, D, lam)
+            f += ld.force(self.model, X, D, lam, report=report)
         return f
 
     def add_tangent(self, X, D, T, lam, dofs, data):

@@ -139,7 +139,9 @@ class Pressure(Load):
     def _pe(self, lam):
         return np.where(self.mask, self._p(lam), 0.0)
 
-    def force(self, model, X, D, lam):
+    name = "pressure"
+
+    def force(self, model, X, D, lam, report=None):
         f6 = np.zeros((model.n_nodes, 6))
         none = np.zeros((0, 20, 20), np.int64)
         assemble_pressure(X, model.conn, self._pe(lam), _GN, _GD1, _GD2, none, f6, np.zeros(0), False)
@@ -173,7 +175,7 @@ class Pressure(Load):
         """-p V, the potential of the pressure on a closed cavity [J]."""
         return -self._p(lam) * self.volume(X)
 
-    def force_step(self, model, X0, D0, X1, D1, lam, dt=None, H0=None, H1=None):
+    def force_step(self, model, X0, D0, X1, D1, lam, dt=None, H0=None, H1=None, report=None):
         """Force for a time step from X0 to X1 that keeps energy and momenta.
 
         ``p grad V(X_mid)`` misses ``p (V1 - V0)`` by a term of third order.  A correction

@@ -133,8 +133,9 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
         out["x"].append(setup.rim.centre(new.t)[0])
         out["F"].append(F)
         out["M"].append(M)
-        out["c"].append(setup.contact.normal_force)
-        out["fr"].append(setup.contact.friction_force)
+        cs = info.loads[setup.contact.name]
+        out["c"].append(cs.normal_force)
+        out["fr"].append(cs.friction_force)
         out["it"].append(info.iterations)
         st = new
         if callback is not None:

@@ -202,13 +202,13 @@ class TireOnRim:
         d, F, M, Fc, pen, npts, its, states = [0.0], [np.zeros(3)], [np.zeros(3)], [0.0], [0.0], [0], [0], []
         for s in res.steps:
             Fs, Ms = self.static_rim_load(s, start + [0.0, 0.0, -s.load_factor * drop])
-            self.contact.force(m, s.X, s.D, 1.0)
+            cs = self.contact.statistics(s.X, s.D)
             d.append(s.load_factor * drop)
             F.append(Fs)
             M.append(Ms)
-            Fc.append(self.contact.normal_force)
-            pen.append(self.contact.max_penetration)
-            npts.append(self.contact.active_points)
+            Fc.append(cs.normal_force)
+            pen.append(cs.max_penetration)
+            npts.append(cs.points)
             its.append(s.iterations)
             if keep_states:
                 states.append(State(s.X, s.D, nodal_bases(s.D)))
