@@ -104,16 +104,24 @@ def test_impulse_of_the_rim_force_balances_momentum_and_contact():
     st = DynamicState(0.0, inf.state.X.copy(), inf.state.D.copy(), np.tile(v, (m.n_nodes, 1)), np.zeros((m.n_nodes, 3)))
     P0 = integ.mass.linear_momentum(st.V)
     dt = 2e-4
-    imp_rim, imp_contact = np.zeros(3), np.zeros(3)
-    prev = [st]
 
-    def record(s, info):
-        f_rim_on_tire = info.reaction[tire.bead, :3].sum(axis=0)
-        nonlocal imp_rim, imp_contact
-        imp_rim = imp_rim + dt * f_rim_on_tire
-        imp_contact = imp_contact + dt * np.array([0.0, 0.0, info.loads["contact"].normal_force])
-        prev[0] = s
-    end = simulate(integ, st, dt, 0.01, callback=record)
+    def step(s, h, halvings=6):
+        """s advanced by h, halved where Newton fails (as dynamics.advance), with the
+        impulses of the rim and of the contact on the tire over each step taken."""
+        new, info = integ.step(s, h)
+        if new is not None:
+            return new, h * info.reaction[tire.bead, :3].sum(axis=0), h * info.loads["contact"].normal_force
+        assert halvings > 0, info.reason
+        mid, r1, c1 = step(s, 0.5 * h, halvings - 1)
+        end, r2, c2 = step(mid, 0.5 * h, halvings - 1)
+        return end, r1 + r2, c1 + c2
+
+    imp_rim, imp_contact = np.zeros(3), np.zeros(3)
+    end = st
+    for _ in range(50):
+        end, r, c = step(end, dt)
+        imp_rim += r
+        imp_contact[2] += c
     P1 = integ.mass.linear_momentum(end.V)
     assert imp_contact[2] > 1.0, "the tire must really hit the ground"
     err = np.abs(P1 - P0 - imp_rim - imp_contact)
