@@ -51,16 +51,14 @@ import json, sys
 sys.path.insert(0, sys.argv[1])
 import numpy as np
 import tire_core
-from tire_core.director import _update_directors, nodal_bases
+from tire_core.blocks import solve3
 assert tire_core.__file__.startswith(sys.argv[1]), tire_core.__file__
-D = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
-T = nodal_bases(D)
-beta = np.array([[1e-3, 2e-3], [-1e-3, 0.5e-3]])
-Dn, Tn = np.empty_like(D), np.empty_like(T)
-_update_directors(D, T, beta, Dn, Tn)
-st = _update_directors.stats
+A = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
+x = np.empty(3)
+solve3(A, np.array([1.0, 2.0, 3.0]), x)
+st = solve3.stats
 print(json.dumps({"hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values()),
-                  "D": Dn.tolist()}))
+                  "x": x.tolist()}))
 """
 
 
@@ -77,17 +75,17 @@ def test_a_copy_elsewhere_in_a_new_process_loads_the_kernels_compiled_before(tmp
     cache = tmp_path / "cache"
     first = _probe(_copy(tmp_path / "a"), cache)
     assert first["misses"] == 1 and first["hits"] == 0, first         # compiled, into the empty cache
-    assert any((cache / "numba").glob("director._update_directors-*.nbi"))
+    assert any((cache / "numba").glob("blocks.solve3-*.nbi"))
     second = _probe(_copy(tmp_path / "b"), cache)                      # another folder, another process
     assert second["hits"] == 1 and second["misses"] == 0, second
-    assert np.array_equal(first["D"], second["D"])
+    assert np.array_equal(first["x"], second["x"])
     # an edit the kernel can reach: compiled again, into an entry of its own
     edited = _copy(tmp_path / "c")
-    with open(edited / "director.py", "a") as f:
+    with open(edited / "blocks.py", "a") as f:
         f.write("\n# an edit\n")
     third = _probe(edited, cache)
     assert third["misses"] == 1 and third["hits"] == 0, third
-    assert len(list((cache / "numba").glob("director._update_directors-*.nbi"))) == 2
+    assert len(list((cache / "numba").glob("blocks.solve3-*.nbi"))) == 2
 
 
 def test_entries_unused_for_the_keeping_time_are_removed_and_this_versions_are_kept(tmp_path):
