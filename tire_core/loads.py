@@ -12,6 +12,8 @@
 Loads that depend on the configuration (inflation pressure, contact) are :class:`Load` objects:
 one protocol, for statics and for a midpoint step alike.
 """
+from abc import ABC, abstractmethod
+
 import numpy as np
 
 from .errors import ModelError
@@ -27,7 +29,7 @@ def _vec3(v, n, what):
     return a
 
 
-class Load:
+class Load(ABC):
     """The protocol of a load that depends on the configuration (pressure, contact, or
     your own), added to :class:`Loads` with :meth:`Loads.add`.
 
@@ -62,11 +64,13 @@ class Load:
     closure = None
     balanced = False
 
+    @abstractmethod
     def force(self, model, X, D, lam, report=None):
-        raise NotImplementedError(f"{type(self).__name__} defines no force")
+        """The force (nn, 6) at (X, D) and load factor lam."""
 
+    @abstractmethod
     def tangent(self, model, X, D, T, lam, dofs, data):
-        raise NotImplementedError(f"{type(self).__name__} defines no tangent")
+        """Add ``-d f / d u`` at (X, D) into ``data``."""
 
     def potential(self, X, lam):
         return 0.0
