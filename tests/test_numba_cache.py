@@ -26,6 +26,7 @@ def _copy(dest):
 def _fresh_hash(path, package):
     numba_cache._file_hashes.clear()
     numba_cache._closure_hashes.clear()
+    numba_cache._import_lists.clear()
     return closure_hash(path, package)
 
 

@@ -23,9 +23,9 @@ This module uses numba's cache-locator interface (``numba.core.caching._CacheLoc
 the list ``CacheImpl._locator_classes``, named ``_CacheImpl`` before numba 0.59); with a
 numba that lacks it, numba's own cache is used.
 """
-import ast
 import hashlib
 import os
+import re
 import time
 from pathlib import Path
 
@@ -43,24 +43,35 @@ def cache_root():
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "shelltire"
 
 
+_import_lists = {}
+
+
 def _imports(path):
-    """The tire_core modules (file stems) that the module at ``path`` imports."""
-    tree = ast.parse(path.read_bytes(), filename=str(path))
-    found = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
-            if node.level == 1 or (node.level == 0 and (node.module or "").split(".")[0] == "tire_core"):
-                parts = (node.module or "").split(".")
-                parts = parts[1:] if node.level == 0 else parts
-                if parts and parts[0]:
-                    found.add(parts[0])
-                else:           # from . import a, b
-                    found.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.Import):
-            for alias in node.names:
-                parts = alias.name.split(".")
-                if parts[0] == "tire_core" and len(parts) > 1:
-                    found.add(parts[1])
+    """The tire_core modules (file stems) that the module at ``path`` imports (each file
+    parsed once per process)."""
+    found = _import_lists.get(path)
+    if found is None:
+        found = _import_lists[path] = _parse_imports(path)
+    return found
+
+
+_FROM = re.compile(r"^[ \t]*from[ \t]+(\.+|tire_core\.?)([\w.]*)[ \t]+import[ \t]+\(?([\w, \t]*)", re.M)
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+tire_core\.(\w+)", re.M)
+
+
+def _parse_imports(path):
+    """Read from the text, not a parse: at any depth (a lazy import in a function counts),
+    and a line in a docstring that looks like an import only adds to the key (safe)."""
+    text = path.read_text(encoding="utf-8", errors="replace")
+    found = set(_IMPORT.findall(text))
+    for dots, module, names in _FROM.findall(text):
+        if dots.startswith(".") and len(dots) > 1:
+            continue                    # from the parent package: not a tire_core module
+        first = module.lstrip(".").split(".")[0]
+        if first:
+            found.add(first)
+        else:                           # from . import a, b
+            found.update(n.strip() for n in names.split(",") if n.strip())
     return found
 
 
