@@ -180,7 +180,7 @@ _COST = {
     "test_friction_rolling.py::test_fixed_axle_cleat_run_shows_the_fz_and_fx_spikes": 2.0,
     "test_static_solver.py::test_a_chattering_contact_stops_the_path_instead_of_creeping_for_ever": 2.0,
     "test_fmu.py::test_instances_in_one_process_are_independent": 2.0,
-    "test_element.py::test_force_only_step_kernel_matches_assemble_shell": 1.0,
+    "test_element.py::test_force_only_step_kernel_matches_shell_assemble": 1.0,
     "test_cli.py::test_demo_cli_writes_the_sze_benchmarks": 1.6,
     "test_rim_dynamics.py::test_material_damping_gives_the_rayleigh_damping_ratio": 1.5,
     "test_road_contact.py::test_closest_point_matches_brute_force": 1.0,

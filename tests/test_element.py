@@ -186,13 +186,12 @@ def test_internal_force_is_reduced_consistently(rng):
 
 
 @pytest.mark.parametrize("model", _models(), ids=["cylinder-orthotropic", "sphere", "distorted-plate"])
-def test_force_only_step_kernel_matches_assemble_shell(model, rng):
+def test_force_only_step_kernel_matches_shell_assemble(model, rng):
     """shell_force, the midpoint residual's force-only path, gives shell_assemble's
     energy, round-off size and force bit for bit (the force and the round-off size come
-    from the same kernels), with and without damping, also through the argument-by-argument
-    wrappers assemble_shell and shell_force_step; the section stiffness it relies on has no
-    membrane-bending-shear coupling."""
-    from tire_core.element import assemble_shell, shell_assemble, shell_force, shell_force_step
+    from the same kernels), with and without damping; the section stiffness it relies on
+    has no membrane-bending-shear coupling."""
+    from tire_core.element import shell_assemble, shell_force
     X0, D0, _ = random_state(model, rng)
     X1, D1, T1 = random_state(model, rng, rigid=False)
     X1 = X0 + 0.1 * (X1 - model.X0)
@@ -207,13 +206,6 @@ def test_force_only_step_kernel_matches_assemble_shell(model, rng):
         W_b = shell_force((Xm, Dm), (X1, D1), ref, E0, 0.5, visc, f_b, n_b, True, True, np.zeros((0, 0)))
         assert np.array_equal(n_a, n_b) and W_a == W_b and np.array_equal(f_a, f_b)
         assert 0.0 < np.sqrt(n_a[0]) < 1e-13 * np.linalg.norm(f_a)
-        f_c, n_c = np.zeros((model.n_nodes, 6)), np.zeros(1)
-        W_c = assemble_shell(Xm, Dm, T1, X1, D1, T1, model.conn, model.s0, E0, 0.5, visc, model.Dw,
-                             np.zeros((0, 20, 20), np.int64), f_c, np.zeros(0), False, n_c, False)
-        f_d, n_d = np.zeros((model.n_nodes, 6)), np.zeros(1)
-        W_d = shell_force_step(Xm, Dm, X1, D1, model.conn, model.s0, E0, 0.5, visc, model.Dw, f_d, n_d)
-        assert W_c == W_d == W_a and np.array_equal(f_c, f_a) and np.array_equal(f_d, f_a)
-        assert np.array_equal(n_c, n_a) and np.array_equal(n_d, n_a)
     blocks = np.zeros((8, 8), bool)
     for lo, hi in ((0, 3), (3, 6), (6, 8)):
         blocks[lo:hi, lo:hi] = True

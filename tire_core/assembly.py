@@ -9,7 +9,7 @@ Python loop over elements.
 import numpy as np
 import scipy.sparse as sp
 
-from .element import assemble_shell
+from .element import shell_assemble
 from .errors import ModelError
 
 
@@ -85,7 +85,7 @@ def internal(model, X, D, T, dofs=None, want_tangent=True, noise=None):
     """Internal force (nn, 6), reduced tangent data (or None) and strain energy.
 
     ``noise``, a (1,) array if given, receives the squared round-off size of the force
-    (see :func:`tire_core.element.assemble_shell`).
+    (see :func:`tire_core.element.shell_assemble`).
     """
     f6 = np.zeros((model.n_nodes, 6))
     if want_tangent:
@@ -96,6 +96,6 @@ def internal(model, X, D, T, dofs=None, want_tangent=True, noise=None):
         pos = np.zeros((0, 20, 20), np.int64)
     if noise is None:
         noise = np.zeros(1)
-    W = assemble_shell(X, D, T, X, D, T, model.conn, model.s0, model.s0, 1.0, 0.0, model.Dw, pos, f6, data,
-                       want_tangent, noise, True)
+    W = shell_assemble((X, D, T), (X, D, T), (model.conn, model.s0, model.Dw), model.s0, 1.0, 0.0, pos, f6, data,
+                       noise, bool(want_tangent), True)
     return f6, (data if want_tangent else None), W

@@ -26,7 +26,7 @@ from numba import njit
 from .assembly import DofMap, internal
 from .constraints import Constraints
 from .director import nodal_bases, update_directors
-from .element import assemble_shell, element_strains, shell_force_step
+from .element import element_strains, shell_assemble, shell_force
 from .errors import ConvergenceError, ModelError
 from .linsolve import LinearSolver
 from .mass import MassMatrix
@@ -359,11 +359,11 @@ class MidpointIntegrator:
         noise = np.zeros(1)
         want_noise = noise_est is None
         if want_tangent:
-            assemble_shell(Xm, Dm, Tm, x.X, x.D, x.T, m.conn, m.s0, start.E, 0.5, self.damping / dt, m.Dw, pos, f6,
-                           data, True, noise, False)
+            shell_assemble((Xm, Dm, Tm), (x.X, x.D, x.T), (m.conn, m.s0, m.Dw), start.E, 0.5, self.damping / dt,
+                           pos, f6, data, noise, True, False)
         else:       # the same force, to round-off, without the tangent work
-            shell_force_step(Xm, Dm, x.X, x.D, m.conn, m.s0, start.E, 0.5, self.damping / dt, m.Dw, f6, noise,
-                             False, want_noise, np.zeros((0, 0)) if E1 is None else E1)
+            shell_force((Xm, Dm), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5, self.damping / dt, f6, noise,
+                        False, want_noise, np.zeros((0, 0)) if E1 is None else E1)
         V1 = 2.0 * (x.X - start.X) / dt - start.V
         W1 = 2.0 * (x.D - start.D) / dt - start.W
         inertia = self.mass.times((V1 - start.V) / dt, (W1 - start.W) / dt)
@@ -392,9 +392,8 @@ class MidpointIntegrator:
         noise = np.zeros(1)
         # (every argument given: numba does not cache a specialisation for an omitted
         # array default, and would compile it anew in each process, 2 s)
-        shell_force_step(0.5 * (start.X + x.X), 0.5 * (start.D + x.D), x.X, x.D, m.conn, m.s0, start.E, 0.5,
-                         self.damping / start.dt, m.Dw, np.zeros((m.n_nodes, 6)), noise, False, True,
-                         np.zeros((0, 0)))
+        shell_force((0.5 * (start.X + x.X), 0.5 * (start.D + x.D)), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5,
+                    self.damping / start.dt, np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)))
         return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(x.X, x.D, start.dt)))
 
     def _inertia_noise(self, X1, D1, dt):

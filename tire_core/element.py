@@ -409,17 +409,6 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     return Wtot
 
 
-_NO_STRAINS = np.zeros((0, 0))
-
-
-def shell_force_step(XL, DL, XR, DR, conn, s0, s_prev, a, visc, Dw, f6, noise, want_energy=True, want_noise=True,
-                     s_out=None):
-    """:func:`shell_force` with its arguments one by one (the former kernel's signature,
-    kept for its callers); ``s_out`` None: no strains returned."""
-    return shell_force((XL, DL), (XR, DR), (conn, s0, Dw), s_prev, float(a), float(visc), f6, noise,
-                       bool(want_energy), bool(want_noise), _NO_STRAINS if s_out is None else s_out)
-
-
 @njit(cache=True)
 def _reduce_gradients(B, nodes, T, Br):
     """Strain gradients in the reduced unknowns: Br (NF, 20) = B P with P_I = diag(I3, T_I)."""
@@ -565,13 +554,6 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
         _geometric_tangent(S, a, nodes, TL, TR, G, K)
         scatter(K, pos[e], data)
     return Wtot
-
-
-def assemble_shell(XL, DL, TL, XR, DR, TR, conn, s0, s_prev, a, visc, Dw, pos, f6, data, want_tangent, noise, same):
-    """:func:`shell_assemble` with its arguments one by one (the former kernel's
-    signature, kept for its callers)."""
-    return shell_assemble((XL, DL, TL), (XR, DR, TR), (conn, s0, Dw), s_prev, float(a), float(visc), pos, f6, data,
-                          noise, bool(want_tangent), bool(same))
 
 
 def reference_data(X0, D0, conn, thickness, Q, Gs, angle):
