@@ -28,7 +28,7 @@ import numpy as np
 import tire_core.dynamics as dyn
 import tire_core.linsolve as linsolve
 from tire_core.linsolve import LinearSolver
-from tire_core.rolling import cleat_setup, free_rolling_slip, run
+from tire_core.rolling import ROLLING_SETTINGS, cleat_setup, free_rolling_slip, run
 from tire_core.tire import build_tire
 
 
@@ -59,7 +59,7 @@ def main(argv=None):
     # spin at the free-rolling speed (two short runs, untimed); the cleat meets the tread
     # at the end of the run-in, so that the window covers its passage
     t = time.perf_counter()
-    law = dict(friction_model=a.friction_model)
+    law = dict(settings=ROLLING_SETTINGS.with_(**{"contact.friction.model": a.friction_model}))
     slip = free_rolling_slip(tire, v, **law)      # (always with the integrator's defaults)
     t_cal = time.perf_counter() - t
     s = cleat_setup(tire, v, approach=v * a.run_in, slip=slip, **law)

@@ -9,6 +9,7 @@ from tire_core.experiments import inflate, lowest_point, press
 from tire_core.force_element import TireForceElement, state_from_bytes, state_to_bytes
 from tire_core.rolling import DEFAULT_DYNAMIC_CONTACT_POINTS
 from tire_core.rotation import quat_from_rotvec
+from tire_core.settings import Settings
 from tire_core.tire import build_tire
 
 DEFLECTION = 0.02
@@ -35,7 +36,7 @@ def test_static_start_matches_the_standalone_press_down(tire, first_contact):
     """The rim force after initialization at a rim height equals the static press-down
     of tire_core.experiments.press to the same deflection, and stays there at rest."""
     ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS)
-    fe = TireForceElement(tire, gravity=0.0).initialize([0.0, 0.0, first_contact - DEFLECTION])
+    fe = TireForceElement(tire, Settings().with_(gravity=0.0)).initialize([0.0, 0.0, first_contact - DEFLECTION])
     Fz = fe.outputs["force"][2]
     assert Fz == pytest.approx(ref.force[-1, 2], rel=1e-4)
     assert fe.outputs["contact_force"][2] == pytest.approx(Fz, rel=1e-6)
@@ -100,7 +101,7 @@ def test_serialized_states_are_checked(tire, first_contact):
     with pytest.raises(ModelError, match="fit a model"):
         state_from_bytes(blob, n_nodes=tire.model.n_nodes + 1)
     # a state of another set-up (other pressure) is refused by the element
-    other = TireForceElement(tire, pressure=2.0e5)
+    other = TireForceElement(tire, Settings().with_(**{"pressure.inflation": 2.0e5}))
     other.initialize([0.0, 0.0, first_contact - 0.01])
     with pytest.raises(ModelError, match="another model"):
         other.set_state(state_from_bytes(blob))
@@ -126,8 +127,8 @@ def test_a_failed_step_leaves_the_state_as_it_was(tire, first_contact):
     """Newton limited to one iteration and no halving cannot follow a rim that moves
     2 m/s down into the road to a tolerance of 1e-8 (one iteration reaches the default
     1e-4): the step is refused, says where, and nothing changed."""
-    fe = TireForceElement(tire, max_iter=1, max_halvings=0, rtol=1e-8).initialize([0.0, 0.0, first_contact - 0.01],
-                                                                                  velocity=[0.0, 0.0, -2.0])
+    strict = Settings().with_(**{"solver.max_iterations": 1, "solver.max_halvings": 0, "solver.rtol": 1e-8})
+    fe = TireForceElement(tire, strict).initialize([0.0, 0.0, first_contact - 0.01], velocity=[0.0, 0.0, -2.0])
     before = fe.get_state()
     with pytest.raises(ConvergenceError, match=r"substep 1 of 10"):
         fe.advance(1e-3, [0.0, 0.0, first_contact - 0.01], [1, 0, 0, 0], [0, 0, -2.0], [0, 0, 0])

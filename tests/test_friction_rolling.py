@@ -13,7 +13,7 @@ from tire_core.loads import Loads
 from tire_core.meshes import rectangle
 from tire_core.newton import State
 from tire_core.road import Flat, Sine
-from tire_core.rolling import RollingSetup, cleat_setup, run
+from tire_core.rolling import ROLLING_SETTINGS, RollingSetup, cleat_setup, run
 from tire_core.tire import build_tire
 
 
@@ -166,7 +166,7 @@ def tire():
 
 
 def _means(tire, slip):
-    s = RollingSetup(tire, 2.5e5, 0.02, speed=5.0, slip=slip)
+    s = RollingSetup(tire, 0.02, speed=5.0, slip=slip)
     r = run(s, 0.03, dt=2e-4)
     half = len(r.t) // 2
     return r.force[half:].mean(axis=0), r.moment[half:].mean(axis=0)
@@ -238,7 +238,7 @@ def test_chord_predictor_and_broyden_change_only_the_iteration(tire):
     (Plain modified Newton with the default refresh rule fails a step within max_iter
     here, and the halved step would be another discretization: it refreshes more.)"""
     import copy
-    s = RollingSetup(tire, 2.5e5, 0.02, speed=5.0, rtol=1e-8)
+    s = RollingSetup(tire, 0.02, speed=5.0, settings=ROLLING_SETTINGS.with_(**{"solver.rtol": 1e-8}))
     plain = copy.deepcopy(s)
     plain.integrator.predictor, plain.integrator.broyden = "velocity", False
     plain.integrator.contraction = 0.2

@@ -13,6 +13,7 @@ from tire_core.pressure import Pressure
 from tire_core.rim import RimMotion, rim_load
 from tire_core.road import Flat
 from tire_core.rotation import check_unit, quat_from_rotvec, quat_multiply, quat_to_matrix
+from tire_core.settings import Settings
 from tire_core.tire import build_tire
 
 
@@ -156,7 +157,7 @@ def test_rim_moment_of_a_spin_up_in_the_air_is_the_tire_inertia_torque():
     from tire_core.force_element import TireForceElement
     from tire_core.mass import MassMatrix
     tire = build_tire(n_around=24, n_across=6)
-    fe = TireForceElement(tire, gravity=0.0).initialize([0.0, 0.0, 2.0])
+    fe = TireForceElement(tire, Settings().with_(gravity=0.0)).initialize([0.0, 0.0, 2.0])
     st = fe.state
     mm = MassMatrix(tire.model)
     V = np.cross([0.0, 1.0, 0.0], st.X - [0.0, 0.0, 2.0])

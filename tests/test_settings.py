@@ -100,7 +100,8 @@ def test_the_press_down_and_the_force_element_share_one_tire_on_rim(tire):
     from tire_core.force_element import TireForceElement
     res = press(tire, 2.0e5, "flat", 0.01, steps=2, contact_points=3)
     assert res.converged and res.force[-1, 2] > 0
-    fe = TireForceElement(tire, pressure=2.0e5, contact_points=3, gravity=0.0)
+    fe = TireForceElement(tire, Settings().with_(**{"pressure.inflation": 2.0e5, "contact.points_per_edge": 3,
+                                                    "gravity": 0.0}))
     assert isinstance(fe, TireOnRim)
     same = TireForceElement(tire, settings=Settings.from_fmu({"inflation_pressure": 2.0e5,
                                                               "contact.points_per_edge": 3, "gravity": 0.0}))
@@ -115,4 +116,4 @@ def test_the_press_down_and_the_force_element_share_one_tire_on_rim(tire):
     with pytest.raises(ModelError, match="settings must be a tire_core.settings.Settings"):
         TireOnRim(tire, {"gravity": 0.0})
     with pytest.raises(ModelError, match="friction model 'dry' is not one of"):
-        TireForceElement(tire, friction_model="dry")
+        TireForceElement(tire, Settings().with_(**{"contact.friction.model": "dry"}))

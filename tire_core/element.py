@@ -360,6 +360,26 @@ def _add_force(kin, S, nodes, P, f6):
 
 
 @njit(cache=True)
+def _element_strains(X, D, nodes, s0e, Xe, kin, s):
+    """Kinematic vectors kin and strains s of one element in the configuration (X, D)."""
+    _gather(X, D, nodes, Xe)
+    _kinematics(Xe, kin)
+    _strains(kin, s0e, s)
+
+
+@njit(cache=True)
+def _midpoint_stresses(XL, DL, nodes, s, s_prev_e, w, Dwe, S, Xe, kinL):
+    """The midpoint rule's stresses and left kinematics of one element: the strains s
+    blended in place to ``w s + (1 - w) s_prev`` (w = a + visc, :func:`shell_assemble`),
+    their stresses S, and the kinematic vectors kinL at the configuration (XL, DL) of the
+    strain gradients."""
+    _blend(s, s_prev_e, w, 1.0 - w)
+    _stresses(s, Dwe, S)
+    _gather(XL, DL, nodes, Xe)
+    _kinematics(Xe, kinL)
+
+
+@njit(cache=True)
 def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out):
     """The force-only path of :func:`shell_assemble` with ``same = False`` (the midpoint
     rule's residual): the same force, energy and round-off size bit for bit, without the
@@ -391,18 +411,13 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     Wtot = 0.0
     for e in range(conn.shape[0]):
         nodes = conn[e]
-        _gather(XR, DR, nodes, Xe)
-        _kinematics(Xe, kin)
-        _strains(kin, s0[e], s)
+        _element_strains(XR, DR, nodes, s0[e], Xe, kin, s)
         if keep:
             for k in range(NF):
                 s_out[e, k] = s[k]
         if want_energy:
             Wtot += _stresses(s, Dw[e], S)
-        _blend(s, s_prev[e], a + visc, 1.0 - a - visc)
-        _stresses(s, Dw[e], S)
-        _gather(XL, DL, nodes, Xe)
-        _kinematics(Xe, kin)
+        _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kin)
         if want_noise:
             noise[0] += (2.2e-16 * _force_noise(kin, s, s0[e], Dw[e])) ** 2
         _add_force(kin, S, nodes, P, f6)
@@ -529,16 +544,11 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     Wtot = 0.0
     for e in range(conn.shape[0]):
         nodes = conn[e]
-        _gather(XR, DR, nodes, Xe)
-        _kinematics(Xe, kin)
-        _strains(kin, s0[e], s)
+        _element_strains(XR, DR, nodes, s0[e], Xe, kin, s)
         Wtot += _stresses(s, Dw[e], S)
         kL = kin
         if not same:
-            _blend(s, s_prev[e], a + visc, 1.0 - a - visc)
-            _stresses(s, Dw[e], S)
-            _gather(XL, DL, nodes, Xe)
-            _kinematics(Xe, kinL)
+            _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kinL)
             kL = kinL
         noise[0] += (2.2e-16 * _force_noise(kL, s, s0[e], Dw[e])) ** 2
         _add_force(kL, S, nodes, P, f6)

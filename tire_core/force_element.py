@@ -54,16 +54,6 @@ DEFAULT_STEP = SolverSettings().dt
 #: contact points per edge (:class:`~tire_core.settings.ContactSettings`), as the FMU reads it
 DEFAULT_DYNAMIC_CONTACT_POINTS = Settings().contact.points_per_edge
 
-#: keyword arguments of :class:`TireForceElement` -> dotted setting names
-_KEYWORDS = {"pressure": "pressure.inflation", "friction": "contact.friction.coefficient", "damping": "damping",
-             "penalty": "contact.penalty", "contact_points": "contact.points_per_edge", "dt": "solver.dt",
-             "gravity": "gravity", "v_reg": "contact.friction.v_reg", "rtol": "solver.rtol",
-             "max_iter": "solver.max_iterations", "max_halvings": "solver.max_halvings",
-             "friction_model": "contact.friction.model", "tread_stiffness": "contact.friction.tread_stiffness",
-             "max_rim_acceleration": "solver.max_rim_acceleration",
-             "max_rim_angular_acceleration": "solver.max_rim_angular_acceleration",
-             "rim_extrapolation": "solver.rim_extrapolation"}
-
 
 class TireForceElement(TireOnRim):
     """A tire on a rim driven by its pose, pressed on a road: a
@@ -72,40 +62,22 @@ class TireForceElement(TireOnRim):
     Parameters
     ----------
     tire : Tire
-    pressure : float, optional
-        Inflation pressure (gauge) [Pa].
+    settings : Settings, optional
+        All settings (default ``Settings()``: :mod:`tire_core.settings` gives each
+        default, its unit and its source).  Change single ones by dotted name,
+        ``Settings().with_(**{"solver.dt": 5e-5, "gravity": 0.0})``; from FMU parameter
+        names, ``Settings.from_fmu(...)``.  ``solver.rim_extrapolation`` ({"second",
+        "end"}) says what the inputs of a step are (:class:`~tire_core.rim.RimMotion`).
+        A mismatch of the inputs with the last step's extrapolation beyond
+        ``solver.max_rim_acceleration`` or ``solver.max_rim_angular_acceleration`` is
+        refused (:class:`~tire_core.errors.ModelError`), the element left as it was.
     road : Road, dict, or None
         The road in the global frame (default: flat at z = 0).
-    settings : Settings, optional
-        All settings at once (default ``Settings()``: :mod:`tire_core.settings` gives
-        each default, its unit and its source).
-    friction, damping, penalty, contact_points, dt, gravity, v_reg, rtol, max_iter, max_halvings, \
-friction_model, tread_stiffness, max_rim_acceleration, max_rim_angular_acceleration, rim_extrapolation :
-        Single settings that replace those of ``settings`` (the FMU's parameters pass
-        them so): ``friction`` is ``contact.friction.coefficient``, ``contact_points``
-        ``contact.points_per_edge``, ``max_iter`` ``solver.max_iterations``,
-        ``rim_extrapolation`` ``solver.rim_extrapolation`` ({"second", "end"}: what the
-        inputs of a step are, :class:`~tire_core.rim.RimMotion`), and so on
-        (``_KEYWORDS``).  A mismatch of the inputs with the last step's extrapolation
-        beyond ``max_rim_acceleration`` or ``max_rim_angular_acceleration`` is refused
-        (:class:`~tire_core.errors.ModelError`), the element left as it was.
     """
 
-    def __init__(self, tire, pressure=None, road=None, friction=None, damping=None, penalty=None,
-                 contact_points=None, dt=None, gravity=None, v_reg=None, rtol=None, max_iter=None,
-                 max_halvings=None, friction_model=None, tread_stiffness=None, max_rim_acceleration=None,
-                 max_rim_angular_acceleration=None, rim_extrapolation=None, settings=None):
-        given = dict(pressure=pressure, friction=friction, damping=damping, penalty=penalty,
-                     contact_points=contact_points, dt=dt, gravity=gravity, v_reg=v_reg, rtol=rtol,
-                     max_iter=max_iter, max_halvings=max_halvings, friction_model=friction_model,
-                     tread_stiffness=tread_stiffness, max_rim_acceleration=max_rim_acceleration,
-                     max_rim_angular_acceleration=max_rim_angular_acceleration,
-                     rim_extrapolation=rim_extrapolation)
-        s = Settings() if settings is None else settings
-        if not isinstance(s, Settings):
-            raise ModelError(f"settings must be a tire_core.settings.Settings, not {type(s).__name__}")
-        s = s.with_(**{_KEYWORDS[k]: v for k, v in given.items() if v is not None})
-        super().__init__(tire, s, road)
+    def __init__(self, tire, settings=None, road=None):
+        super().__init__(tire, settings, road)
+        s = self.config
         sv, c = s.solver, s.contact
         self.pressure_value = s.pressure.inflation
         self.dt = sv.dt

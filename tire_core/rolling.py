@@ -1,7 +1,7 @@
 """Rolling tire on a road with the rim as a moving boundary: the fixed-axle cleat test and
 the rolling and braking checks (paper section 4.4; DESIGN.md points 5-7).
 
-:func:`rolling_start` inflates the tire, presses it statically onto flat ground to the
+:class:`RollingSetup` inflates the tire, presses it statically onto flat ground to the
 axle height, and gives it the rigid velocity field of the rim (translation + spin);
 :func:`run` integrates with the modified midpoint rule and records the force and moment
 that the tire puts on the rim, and the contact forces.
@@ -29,6 +29,10 @@ DEFAULT_RTOL = SolverSettings().rtol
 DEFAULT_PRESSURE = PressureSettings().inflation
 #: halvings of a failing step of :func:`run` (that of :func:`tire_core.dynamics.advance`)
 ROLLING_HALVINGS = 6
+#: the settings of a rolling run: the defaults (:mod:`tire_core.settings`) without
+#: gravity (the fixed axle carries the tire), a failing step halved up to
+#: :data:`ROLLING_HALVINGS` times
+ROLLING_SETTINGS = Settings().with_(**{"gravity": 0.0, "solver.max_halvings": ROLLING_HALVINGS})
 
 
 @dataclass
@@ -58,39 +62,26 @@ class RollingSetup(TireOnRim):
     Parameters
     ----------
     tire : Tire
-    pressure : float [Pa]
     deflection : float
         Static rim travel below first contact with flat ground [m]; the axle then stays
         at that height (fixed-axle test).
-    road : Road, optional
-        Road for the run (default flat at the ground height).  Its ground must be at the
-        height of the static press-down ground, ``self.ground``.
     speed : float [m/s]
     slip : float
         Longitudinal slip of the rim spin: omega = (1 + slip) speed / R_e, with the
         effective rolling radius R_e = R_0 - deflection/3 (a common approximation for
         radial tires).  slip < 0 brakes, > 0 drives.
-    friction, damping, penalty, points, v_reg, rtol, friction_model, tread_stiffness :
-        The settings (:mod:`tire_core.settings`), unless ``settings`` is given.
+    road : Road, optional
+        Road for the run (default flat at the ground height).  Its ground must be at the
+        height of the static press-down ground, ``self.ground``.
     settings : Settings, optional
-        All of them at once (its pressure replaces ``pressure``).  The default of a
-        rolling run has no gravity (the fixed axle carries the tire) and halves a
-        failing step up to :data:`ROLLING_HALVINGS` times.
+        Pressure, contact, friction, damping, solver (default :data:`ROLLING_SETTINGS`;
+        change single ones by dotted name, ``ROLLING_SETTINGS.with_(**{"pressure.inflation":
+        2.0e5})``).
     """
 
-    def __init__(self, tire, pressure=DEFAULT_PRESSURE, deflection=0.02, road=None, speed=5.0, slip=0.0,
-                 friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, penalty=ContactSettings().penalty,
-                 points=DEFAULT_DYNAMIC_CONTACT_POINTS, v_reg=FrictionSettings().v_reg, rtol=DEFAULT_RTOL,
-                 friction_model=FrictionSettings().model, tread_stiffness=FrictionSettings().tread_stiffness,
-                 settings=None):
+    def __init__(self, tire, deflection=0.02, speed=5.0, slip=0.0, road=None, settings=ROLLING_SETTINGS):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
-        if settings is None:
-            settings = Settings(
-                pressure=PressureSettings(pressure), damping=damping, gravity=0.0,
-                contact=ContactSettings(points, penalty, FrictionSettings(friction, friction_model, tread_stiffness,
-                                                                          v_reg)),
-                solver=SolverSettings(rtol=rtol, max_halvings=ROLLING_HALVINGS))
         super().__init__(tire, settings)
         inf = self.inflate()
         self.ground = float(lowest_point(tire, inf.state)[2])
@@ -151,7 +142,8 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
 FREE_ROLLING_DISTANCE = 0.25
 
 
-def free_rolling_slip(tire, speed, pressure=DEFAULT_PRESSURE, deflection=0.02, window=None, dt=2e-4, trial=(0.0, 0.03), **kw):
+def free_rolling_slip(tire, speed, deflection=0.02, window=None, dt=2e-4, trial=(0.0, 0.03),
+                      settings=ROLLING_SETTINGS):
     """Spin slip at which the rim carries no torque (free rolling), relative to the
     estimate ``speed / R_e`` of :class:`RollingSetup`.
 
@@ -169,7 +161,7 @@ def free_rolling_slip(tire, speed, pressure=DEFAULT_PRESSURE, deflection=0.02, w
         window = max(0.01, FREE_ROLLING_DISTANCE / abs(speed)) if speed else 0.01
     My = []
     for slip in trial:
-        s = RollingSetup(tire, pressure, deflection, None, speed, slip=slip, **kw)
+        s = RollingSetup(tire, deflection, speed, slip, settings=settings)
         r = run(s, window, dt=dt)
         My.append(r.moment[len(r.t) // 2:, 1].mean())
     if My[0] == My[1]:
@@ -191,8 +183,8 @@ def cleat_clearance(setup, height=0.010, width=0.020, edge=CLEAT_EDGE):
     return front + element + 0.5 * width + 3.0 * edge
 
 
-def cleat_setup(tire, speed, pressure=DEFAULT_PRESSURE, deflection=0.02, cleat_x=None, height=0.010, width=0.020,
-                approach=0.010, **kw):
+def cleat_setup(tire, speed, deflection=0.02, cleat_x=None, height=0.010, width=0.020, approach=0.010, slip=0.0,
+                settings=ROLLING_SETTINGS):
     """Fixed-axle cleat test: the cleat (default 10 x 20 mm) at ``cleat_x`` ahead of the
     axle on the ground of the static press-down (default: ``approach`` [m] beyond
     :func:`cleat_clearance`, so that the cleat meets the tread after the axle has
@@ -202,7 +194,7 @@ def cleat_setup(tire, speed, pressure=DEFAULT_PRESSURE, deflection=0.02, cleat_x
     Raises ModelError if the cleat would touch the statically pressed tire at the start
     (``cleat_x`` below :func:`cleat_clearance`): the run would start with the cleat
     inside the tread, an impact that is not the test's."""
-    s = RollingSetup(tire, pressure, deflection, None, speed, **kw)
+    s = RollingSetup(tire, deflection, speed, slip, settings=settings)
     clear = cleat_clearance(s, height, width)
     if cleat_x is None:
         cleat_x = clear + float(approach)

@@ -12,14 +12,12 @@ import sys
 
 import numpy as np
 
-from ..rolling import (DEFAULT_DAMPING, DEFAULT_DYNAMIC_CONTACT_POINTS, DEFAULT_FRICTION, cleat_setup,
-                      free_rolling_slip, run)
+from ..rolling import DEFAULT_DAMPING, DEFAULT_FRICTION, ROLLING_SETTINGS, cleat_setup, free_rolling_slip, run
 from ..tire import build_tire
 
 
-def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=0.02, pressure=2.5e5,
-              friction=DEFAULT_FRICTION, damping=DEFAULT_DAMPING, points=DEFAULT_DYNAMIC_CONTACT_POINTS, progress=None,
-              calibrate=True):
+def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=0.02, settings=ROLLING_SETTINGS,
+              progress=None, calibrate=True):
     """Fixed-axle cleat run; returns the :class:`~tire_core.rolling.RollingRun`.
 
     The axle starts ``cleat_x`` before the cleat (default: 10 mm more than the distance
@@ -29,9 +27,8 @@ def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=
     :func:`~tire_core.rolling.free_rolling_slip` (two short runs on flat ground first).
     """
     v = speed_kmh / 3.6
-    kw = dict(friction=friction, damping=damping, points=points)
-    slip = free_rolling_slip(tire, v, pressure, deflection, **kw) if calibrate else 0.0
-    s = cleat_setup(tire, v, pressure=pressure, deflection=deflection, cleat_x=cleat_x, slip=slip, **kw)
+    slip = free_rolling_slip(tire, v, deflection, settings=settings) if calibrate else 0.0
+    s = cleat_setup(tire, v, deflection, cleat_x=cleat_x, slip=slip, settings=settings)
     t_end = dt * max(1, int(round(distance / v / dt)))
     r = run(s, t_end, dt=dt, progress=progress)
     r.cleat_x = s.cleat_x
@@ -64,8 +61,9 @@ def main(argv=None):
                 bar.refresh()
         except ImportError:
             bar, progress = None, None
-        r = cleat_run(tire, v, distance=a.distance, dt=a.dt, friction=a.friction, damping=a.damping,
-                      progress=progress, calibrate=not a.no_calibrate)
+        settings = ROLLING_SETTINGS.with_(**{"contact.friction.coefficient": a.friction, "damping": a.damping})
+        r = cleat_run(tire, v, distance=a.distance, dt=a.dt, settings=settings, progress=progress,
+                      calibrate=not a.no_calibrate)
         if bar is not None:
             bar.close()
         runs[v] = r
