@@ -170,6 +170,25 @@ def _guarded(fmi_name, *, marks_error=False):
     return wrap
 
 
+def _getter(kind, convert):
+    """The Adapter's fmi2Get<kind>: the slave's get_<kind> values, each converted."""
+    @_guarded(f"fmi2Get{kind}")
+    def get(self, vrs):
+        return self._get(getattr(self.slave, f"get_{kind.lower()}"), vrs, convert)
+    get.__name__ = f"get_{kind.lower()}"
+    return get
+
+
+def _setter(kind, convert):
+    """The Adapter's fmi2Set<kind>: the values, each converted, to the slave's set_<kind>."""
+    @_guarded(f"fmi2Set{kind}", marks_error=True)
+    def set_(self, vrs, values):
+        return self._set(f"fmi2Set{kind}", getattr(self.slave, f"set_{kind.lower()}"), vrs,
+                         [convert(v) for v in values])
+    set_.__name__ = f"set_{kind.lower()}"
+    return set_
+
+
 class Adapter:
     """One FMI instance: a pythonfmu slave plus the bookkeeping FMI asks for."""
 
@@ -315,22 +334,11 @@ class Adapter:
             raise RuntimeError(f"slave returned {len(values)} values for {len(vrs)} value references")
         return OK, [convert(v) for v in values]
 
-    @_guarded("fmi2GetReal")
-    def get_real(self, vrs):
-        return self._get(self.slave.get_real, vrs, float)
-
-    @_guarded("fmi2GetInteger")
-    def get_integer(self, vrs):
-        return self._get(self.slave.get_integer, vrs, int)
-
-    @_guarded("fmi2GetBoolean")
-    def get_boolean(self, vrs):
-        return self._get(self.slave.get_boolean, vrs, lambda b: 1 if b else 0)
-
-    @_guarded("fmi2GetString")
-    def get_string(self, vrs):
-        # bytes, so the C layer can hand out pointers into them until its next call
-        return self._get(self.slave.get_string, vrs, lambda s: str(s).encode("utf-8"))
+    get_real = _getter("Real", float)
+    get_integer = _getter("Integer", int)
+    get_boolean = _getter("Boolean", lambda b: 1 if b else 0)
+    # bytes, so the C layer can hand out pointers into them until its next call
+    get_string = _getter("String", lambda s: str(s).encode("utf-8"))
 
     def _check_settable(self, vrs):
         """Refuse, before the slave sees any value, a variable that no fmi2Set* may set."""
@@ -350,21 +358,10 @@ class Adapter:
         method(vrs, list(values))
         return OK
 
-    @_guarded("fmi2SetReal", marks_error=True)
-    def set_real(self, vrs, values):
-        return self._set("fmi2SetReal", self.slave.set_real, vrs, [float(v) for v in values])
-
-    @_guarded("fmi2SetInteger", marks_error=True)
-    def set_integer(self, vrs, values):
-        return self._set("fmi2SetInteger", self.slave.set_integer, vrs, [int(v) for v in values])
-
-    @_guarded("fmi2SetBoolean", marks_error=True)
-    def set_boolean(self, vrs, values):
-        return self._set("fmi2SetBoolean", self.slave.set_boolean, vrs, [bool(v) for v in values])
-
-    @_guarded("fmi2SetString", marks_error=True)
-    def set_string(self, vrs, values):
-        return self._set("fmi2SetString", self.slave.set_string, vrs, [str(v) for v in values])
+    set_real = _setter("Real", float)
+    set_integer = _setter("Integer", int)
+    set_boolean = _setter("Boolean", bool)
+    set_string = _setter("String", str)
 
     # -- stepping ---------------------------------------------------------------
     @_guarded("fmi2DoStep", marks_error=True)

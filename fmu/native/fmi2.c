@@ -807,6 +807,32 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* ------------------------------------------------------------------------ */
 /* FMU state                                                                 */
 
+/* The end of fmi2GetFMUstate and fmi2DeSerializeFMUstate: the adapter's call returned
+ * status st and the new state object (a new reference, or NULL); record it as a state of
+ * this instance and put it into *FMUstate, releasing the state that *FMUstate held
+ * before (the caller has checked that it is NULL or one of this instance's).  Returns
+ * the status for the host; on failure the new state is released and *FMUstate left. */
+static fmi2Status hand_over_state(Instance *inst, const char *fname, fmi2Status st, PyObject *state,
+                                  fmi2FMUstate *FMUstate)
+{
+    if (st >= fmi2Discard || state == NULL) {
+        xdecref(&state);
+        return st >= fmi2Discard ? st : fmi2Error;
+    }
+    if (remember_state(inst, state) != 0) {
+        xdecref(&state);
+        log_fmt(inst, fmi2Error, "%s: out of memory", fname);
+        return fmi2Error;
+    }
+    if (*FMUstate != NULL) { /* overwrite the previous state */
+        PyObject *old = (PyObject *)*FMUstate;
+        forget_state(inst, old);
+        P.Py_DecRef(old);
+    }
+    *FMUstate = (fmi2FMUstate)state;
+    return st;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER("fmi2GetFMUstate");
@@ -815,21 +841,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
             "*FMUstate is neither NULL nor a state of this instance");
     PyObject *state = NULL;
     fmi2Status st = call_adapter(inst, "fmi2GetFMUstate", "get_fmu_state", 0, NULL, &state);
-    if (st >= fmi2Discard || state == NULL) {
-        xdecref(&state);
-        LEAVE(st >= fmi2Discard ? st : fmi2Error);
-    }
-    if (remember_state(inst, state) != 0) {
-        xdecref(&state);
-        log_fmt(inst, fmi2Error, "fmi2GetFMUstate: out of memory");
-        LEAVE(fmi2Error);
-    }
-    if (*FMUstate != NULL) { /* overwrite the previous state */
-        PyObject *old = (PyObject *)*FMUstate;
-        forget_state(inst, old);
-        P.Py_DecRef(old);
-    }
-    *FMUstate = (fmi2FMUstate)state;
+    st = hand_over_state(inst, "fmi2GetFMUstate", st, state, FMUstate);   /* (with the GIL held) */
     LEAVE(st);
 }
 
@@ -944,21 +956,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     fmi2Status st = call_adapter(inst, "fmi2DeSerializeFMUstate", "deserialize_fmu_state", 1,
                                  make_args(1, P.PyBytes_FromStringAndSize(size ? serializedState : "", (Py_ssize)size)),
                                  &state);
-    if (st >= fmi2Discard || state == NULL) {
-        xdecref(&state);
-        LEAVE(st >= fmi2Discard ? st : fmi2Error);
-    }
-    if (remember_state(inst, state) != 0) {
-        xdecref(&state);
-        log_fmt(inst, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
-        LEAVE(fmi2Error);
-    }
-    if (*FMUstate != NULL) {
-        PyObject *old = (PyObject *)*FMUstate;
-        forget_state(inst, old);
-        P.Py_DecRef(old);
-    }
-    *FMUstate = (fmi2FMUstate)state;
+    st = hand_over_state(inst, "fmi2DeSerializeFMUstate", st, state, FMUstate);   /* (with the GIL held) */
     LEAVE(st);
 }
 
