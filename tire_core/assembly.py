@@ -97,5 +97,5 @@ def internal(model, X, D, T, dofs=None, want_tangent=True, noise=None):
     if noise is None:
         noise = np.zeros(1)
     W = shell_assemble((X, D, T), (X, D, T), (model.conn, model.s0, model.Dw), model.s0, 1.0, 0.0, pos, f6, data,
-                       noise, bool(want_tangent), True)
+                       noise, bool(want_tangent), True, model.colors)
     return f6, (data if want_tangent else None), W

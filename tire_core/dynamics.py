@@ -360,10 +360,10 @@ class MidpointIntegrator:
         want_noise = noise_est is None
         if want_tangent:
             shell_assemble((Xm, Dm, Tm), (x.X, x.D, x.T), (m.conn, m.s0, m.Dw), start.E, 0.5, self.damping / dt,
-                           pos, f6, data, noise, True, False)
+                           pos, f6, data, noise, True, False, m.colors)
         else:       # the same force, to round-off, without the tangent work
             shell_force((Xm, Dm), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5, self.damping / dt, f6, noise,
-                        False, want_noise, np.zeros((0, 0)) if E1 is None else E1)
+                        False, want_noise, np.zeros((0, 0)) if E1 is None else E1, m.colors)
         V1 = 2.0 * (x.X - start.X) / dt - start.V
         W1 = 2.0 * (x.D - start.D) / dt - start.W
         inertia = self.mass.times((V1 - start.V) / dt, (W1 - start.W) / dt)
@@ -393,7 +393,7 @@ class MidpointIntegrator:
         # (every argument given: numba does not cache a specialisation for an omitted
         # array default, and would compile it anew in each process, 2 s)
         shell_force((0.5 * (start.X + x.X), 0.5 * (start.D + x.D)), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5,
-                    self.damping / start.dt, np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)))
+                    self.damping / start.dt, np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)), m.colors)
         return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(x.X, x.D, start.dt)))
 
     def _inertia_noise(self, X1, D1, dt):

@@ -13,9 +13,10 @@ Array shapes are noted next to each argument: ``ne`` elements, ``nn`` nodes,
 ``NF = N_GP * N_STRAIN = 32`` strains per element.
 """
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .blocks import LOCAL_POS, add_iso_block, clear, scatter
+from .coloring import greedy_colors, threads
 from .shape import (FORM_COLS, FORM_PTR, FORM_ROWS, FORM_VALS, N_GP, N_STRAIN,
                     XI_GAUSS, W_GAUSS, shape)
 
@@ -380,7 +381,65 @@ def _midpoint_stresses(XL, DL, nodes, s, s_prev_e, w, Dwe, S, Xe, kinL):
 
 
 @njit(cache=True)
-def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out):
+def _force_chunk(order, lo, hi, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise, s_out,
+                 We, Ne):
+    """The elements ``order[lo:hi]`` of :func:`shell_force`: the force into f6, the
+    energy and the squared round-off size of each element into We[e], Ne[e] (when
+    wanted), its strains at q_R into s_out[e] (when s_out is not empty)."""
+    keep = s_out.shape[0] == conn.shape[0]
+    Xe = np.empty((8, 3))
+    s = np.empty(NF)
+    S = np.empty(NF)
+    kin = np.empty((N_KIN, 4, 3))
+    P = np.empty((N_GP, 4, 3))
+    for i in range(lo, hi):
+        e = order[i]
+        nodes = conn[e]
+        _element_strains(XR, DR, nodes, s0[e], Xe, kin, s)
+        if keep:
+            for k in range(NF):
+                s_out[e, k] = s[k]
+        if want_energy:
+            We[e] = _stresses(s, Dw[e], S)
+        _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kin)
+        if want_noise:
+            Ne[e] = (2.2e-16 * _force_noise(kin, s, s0[e], Dw[e])) ** 2
+        _add_force(kin, S, nodes, P, f6)
+
+
+@njit(cache=True, parallel=True)
+def _shell_force(L, R, ref, colors, nthreads, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out):
+    """:func:`shell_force` on ``nthreads`` threads: colour by colour, each colour split
+    in nthreads runs of elements (one thread: no parallel region at all); the energy and
+    the round-off size added up in element order afterwards."""
+    XL, DL = L
+    XR, DR = R
+    conn, s0, Dw = ref
+    ptr, order = colors
+    ne = conn.shape[0]
+    We = np.empty(ne if want_energy else 0)
+    Ne = np.empty(ne if want_noise else 0)
+    if nthreads == 1:
+        _force_chunk(order, 0, ne, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise,
+                     s_out, We, Ne)
+    else:
+        for c in range(ptr.shape[0] - 1):
+            lo = ptr[c]
+            m = ptr[c + 1] - lo
+            for t in prange(nthreads):
+                _force_chunk(order, lo + t * m // nthreads, lo + (t + 1) * m // nthreads, XL, DL, XR, DR, conn,
+                             s0, Dw, s_prev, a, visc, f6, want_energy, want_noise, s_out, We, Ne)
+    Wtot = 0.0
+    if want_energy:
+        for e in range(ne):
+            Wtot += We[e]
+    if want_noise:
+        for e in range(ne):
+            noise[0] += Ne[e]
+    return Wtot
+
+
+def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out, colors=None):
     """The force-only path of :func:`shell_assemble` with ``same = False`` (the midpoint
     rule's residual): the same force, energy and round-off size bit for bit, without the
     tangent work and with no allocation per element.
@@ -388,7 +447,7 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     Parameters
     ----------
     L, R : (X, D) the configurations of the strain gradients and of the strains
-    ref, s_prev, a, visc, f6, noise : as for :func:`shell_assemble`
+    ref, s_prev, a, visc, f6, noise, colors : as for :func:`shell_assemble`
     want_energy : bool, False: return 0 (the strain energy is not evaluated)
     want_noise : bool, False: the round-off size is not added to ``noise`` (the Newton
         loop estimates it once per step)
@@ -399,29 +458,9 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     -------
     W : float, strain energy at q_R (or 0)
     """
-    XL, DL = L
-    XR, DR = R
-    conn, s0, Dw = ref
-    keep = s_out.shape[0] == conn.shape[0]
-    Xe = np.empty((8, 3))
-    s = np.empty(NF)
-    S = np.empty(NF)
-    kin = np.empty((N_KIN, 4, 3))
-    P = np.empty((N_GP, 4, 3))
-    Wtot = 0.0
-    for e in range(conn.shape[0]):
-        nodes = conn[e]
-        _element_strains(XR, DR, nodes, s0[e], Xe, kin, s)
-        if keep:
-            for k in range(NF):
-                s_out[e, k] = s[k]
-        if want_energy:
-            Wtot += _stresses(s, Dw[e], S)
-        _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kin)
-        if want_noise:
-            noise[0] += (2.2e-16 * _force_noise(kin, s, s0[e], Dw[e])) ** 2
-        _add_force(kin, S, nodes, P, f6)
-    return Wtot
+    if colors is None:
+        colors = greedy_colors(ref[0])
+    return _shell_force(L, R, ref, colors, threads(), s_prev, a, visc, f6, noise, want_energy, want_noise, s_out)
 
 
 @njit(cache=True)
@@ -487,7 +526,72 @@ def _geometric_tangent(S, a, nodes, TL, TR, G, K):
 
 
 @njit(cache=True)
-def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangent, same):
+def _assemble_chunk(order, lo, hi, XL, DL, TL, XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data,
+                    want_tangent, same, We, Ne):
+    """The elements ``order[lo:hi]`` of :func:`shell_assemble`: force into f6, tangent
+    into data, the energy and the squared round-off size of each element into We[e],
+    Ne[e]."""
+    Xe = np.empty((8, 3))
+    s = np.empty(NF)
+    S = np.empty(NF)
+    kin, kinL = np.empty((N_KIN, 4, 3)), np.empty((N_KIN, 4, 3))
+    B, BL = np.empty((NF, 8, 3)), np.empty((NF, 8, 3))
+    P = np.empty((N_GP, 4, 3))
+    Br, BrL, DB = np.empty((NF, 20)), np.empty((NF, 20)), np.empty((N_STRAIN, 20))
+    G, K = np.empty((8, 8)), np.empty((20, 20))
+    for i in range(lo, hi):
+        e = order[i]
+        nodes = conn[e]
+        _element_strains(XR, DR, nodes, s0[e], Xe, kin, s)
+        We[e] = _stresses(s, Dw[e], S)
+        kL = kin
+        if not same:
+            _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kinL)
+            kL = kinL
+        Ne[e] = (2.2e-16 * _force_noise(kL, s, s0[e], Dw[e])) ** 2
+        _add_force(kL, S, nodes, P, f6)
+        if not want_tangent:
+            continue
+        # material part (a + visc) BrL^T D Br and geometric part a sum_k S_k C_k
+        _gradients(kin, B)
+        _reduce_gradients(B, nodes, TR, Br)
+        if not same:
+            _gradients(kL, BL)
+            _reduce_gradients(BL, nodes, TL, BrL)
+        _material_tangent(Br, Br if same else BrL, Dw[e], a + visc, same, DB, K)
+        _geometric_tangent(S, a, nodes, TL, TR, G, K)
+        scatter(K, pos[e], data)
+
+
+@njit(cache=True, parallel=True)
+def _shell_assemble(L, R, ref, colors, nthreads, s_prev, a, visc, pos, f6, data, noise, want_tangent, same):
+    """:func:`shell_assemble` on ``nthreads`` threads (as :func:`_shell_force`)."""
+    XL, DL, TL = L
+    XR, DR, TR = R
+    conn, s0, Dw = ref
+    ptr, order = colors
+    ne = conn.shape[0]
+    We = np.empty(ne)
+    Ne = np.empty(ne)
+    if nthreads == 1:
+        _assemble_chunk(order, 0, ne, XL, DL, TL, XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data,
+                        want_tangent, same, We, Ne)
+    else:
+        for c in range(ptr.shape[0] - 1):
+            lo = ptr[c]
+            m = ptr[c + 1] - lo
+            for t in prange(nthreads):
+                _assemble_chunk(order, lo + t * m // nthreads, lo + (t + 1) * m // nthreads, XL, DL, TL, XR, DR,
+                                TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data, want_tangent, same, We, Ne)
+    Wtot = 0.0
+    for e in range(ne):
+        Wtot += We[e]
+    for e in range(ne):
+        noise[0] += Ne[e]
+    return Wtot
+
+
+def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangent, same, colors=None):
     """Assemble internal force (6 unknowns per node) and the reduced tangent.
 
     One kernel for statics and for the modified midpoint rule (DESIGN.md points 1, 6):
@@ -525,45 +629,20 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     want_tangent : bool
     same : bool, True when L and R are the same arrays and a == 1 (statics): the strains
         are computed once and the symmetric material product is used
+    colors : (ptr, order) the element colouring of :func:`tire_core.coloring.greedy_colors`
+        of conn (the model's :attr:`~tire_core.model.ShellModel.colors`); None: computed
+        here.  The elements are evaluated colour by colour on
+        :func:`tire_core.coloring.threads` threads, and the result is the same bit for
+        bit on any number of them.
 
     Returns
     -------
     W : float, strain energy at q_R
     """
-    XL, DL, TL = L
-    XR, DR, TR = R
-    conn, s0, Dw = ref
-    Xe = np.empty((8, 3))
-    s = np.empty(NF)
-    S = np.empty(NF)
-    kin, kinL = np.empty((N_KIN, 4, 3)), np.empty((N_KIN, 4, 3))
-    B, BL = np.empty((NF, 8, 3)), np.empty((NF, 8, 3))
-    P = np.empty((N_GP, 4, 3))
-    Br, BrL, DB = np.empty((NF, 20)), np.empty((NF, 20)), np.empty((N_STRAIN, 20))
-    G, K = np.empty((8, 8)), np.empty((20, 20))
-    Wtot = 0.0
-    for e in range(conn.shape[0]):
-        nodes = conn[e]
-        _element_strains(XR, DR, nodes, s0[e], Xe, kin, s)
-        Wtot += _stresses(s, Dw[e], S)
-        kL = kin
-        if not same:
-            _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kinL)
-            kL = kinL
-        noise[0] += (2.2e-16 * _force_noise(kL, s, s0[e], Dw[e])) ** 2
-        _add_force(kL, S, nodes, P, f6)
-        if not want_tangent:
-            continue
-        # material part (a + visc) BrL^T D Br and geometric part a sum_k S_k C_k
-        _gradients(kin, B)
-        _reduce_gradients(B, nodes, TR, Br)
-        if not same:
-            _gradients(kL, BL)
-            _reduce_gradients(BL, nodes, TL, BrL)
-        _material_tangent(Br, Br if same else BrL, Dw[e], a + visc, same, DB, K)
-        _geometric_tangent(S, a, nodes, TL, TR, G, K)
-        scatter(K, pos[e], data)
-    return Wtot
+    if colors is None:
+        colors = greedy_colors(ref[0])
+    return _shell_assemble(L, R, ref, colors, threads(), s_prev, a, visc, pos, f6, data, noise, want_tangent,
+                           same)
 
 
 def reference_data(X0, D0, conn, thickness, Q, Gs, angle):

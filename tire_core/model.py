@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .coloring import greedy_colors
 from .director import averaged_normals, nodal_bases
 from .element import reference_data
 from .errors import ModelError
@@ -135,6 +136,7 @@ class ShellModel:
             raise ModelError(f"elements {bad[:10].tolist()} have a non-positive area at a Gauss point (distorted)")
         self.T0 = nodal_bases(D0)
         self._Q, self._Gs = Q, Gs
+        self._colors = None
 
     def project_directors(self, nodes, normal):
         """Turn the reference directors of nodes into the plane with the given normal.
@@ -158,6 +160,14 @@ class ShellModel:
                                                    self.fibre_angle)
         self.T0 = nodal_bases(D0)
         return self
+
+    @property
+    def colors(self):
+        """The colouring of the elements for the parallel assembly, (ptr, order) of
+        :func:`tire_core.coloring.greedy_colors`, computed at the first use."""
+        if getattr(self, "_colors", None) is None:
+            self._colors = greedy_colors(self.conn)
+        return self._colors
 
     @property
     def n_nodes(self):
