@@ -21,9 +21,10 @@ The penalty ``eps`` is a contact pressure per unit penetration [Pa/m = N/m^3].
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .blocks import add_block, clear
+from .coloring import greedy_colors, threads
 from .errors import ModelError
 from .loads import Load
 from .road import CLEAT, FLAT, GRID, RAMP, SINE, STEP, closest_point, make_road, road_eval
@@ -284,7 +285,103 @@ def _add_point_tangent(data, pe, nodes, cpN, k, hh, T, TR, Kc, M):
 
 
 @njit(cache=True)
-def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, cp_out, H):
+def _contact_chunk(order, lo, hi, step, X, D, T, TR, Xa, Da, Xb, Db, conn, elems, hhalf, cpN, cpw, kind, prm, grid,
+                   par, law, pos, f6, data, want_tangent, est, cp_out, H0, H1):
+    """The contact elements ``order[lo:hi:step]`` of :func:`assemble_contact`; the
+    statistics of element ie into est[ie] (7,), as the kernel's ``stats``."""
+    eps, mu = par[EPS], par[MU]
+    keep = cp_out.shape[0] > 0
+    chi, dchi, ft = np.empty(3), np.empty(3), np.empty(3)
+    tmp, dsd, Nm, Kc = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    M = np.empty((6, 6))
+    for i in range(lo, hi, step):
+        ie = order[i]
+        e = elems[ie]
+        nodes = conn[e]
+        hh = hhalf[ie]
+        for j in range(7):
+            est[ie, j] = 0.0
+        if not keep and _above(X, D, nodes, hh, par[CEILING]):
+            continue
+        for k in range(cpN.shape[0]):
+            _surface_point(X, D, nodes, hh, cpN, k, chi)
+            if keep:
+                cp_out[ie, k, 0], cp_out[ie, k, 1], cp_out[ie, k, 2], cp_out[ie, k, 3] = chi[0], chi[1], 0.0, 0.0
+            # a point above the height field is out of contact: no closest point needed
+            if chi[2] > road_eval(kind, prm, grid, chi[0], chi[1])[0]:
+                continue
+            x, y, g, n, Hr, ok = closest_point(kind, prm, grid, chi[0], chi[1], chi[2])
+            if not ok:
+                est[ie, 3] += 1.0
+            if keep:
+                cp_out[ie, k, 3] = g
+            if g >= 0.0:
+                continue
+            if keep:
+                cp_out[ie, k, 2] = -eps * g
+            w = eps * cpw[ie, k]
+            fn = -w * g
+            est[ie, 0] += 1.0
+            est[ie, 1] += fn * n[2]
+            est[ie, 2] = max(est[ie, 2], -g)
+            ft[0], ft[1], ft[2] = 0.0, 0.0, 0.0
+            ktw = par[KT] * cpw[ie, k]
+            cap = mu * fn / ktw if law == _BRUSH else 0.0
+            if law != _NO_FRICTION:
+                _surface_motion(Xa, Da, Xb, Db, nodes, hh, cpN, k, dchi)
+            if law == _BRUSH:
+                _brush_force(H0, H1, ie, k, dchi, n, ktw, cap, ft, tmp)
+            elif law == _VISCOUS:
+                _viscous_force(dchi, par[INV_DT], n, mu, fn, par[V_REG], ft, tmp)
+            for c in range(3):
+                est[ie, 4 + c] += ft[c]
+            _add_point_force(f6, nodes, cpN, k, hh, fn, n, ft)
+            if not want_tangent:
+                continue
+            _normal_tangent(kind, prm, grid, x, y, n, Hr, g, par[CN] * w, Nm, Kc)
+            if law == _BRUSH:
+                _brush_tangent(H0, ie, k, dchi, n, Nm, (ktw, cap, mu * w * par[CN], par[CN]), Kc, tmp, dsd)
+            elif law == _VISCOUS:
+                _viscous_tangent(dchi, par[INV_DT], n, Nm, mu, fn, w, par[CN], par[V_REG], Kc, tmp, dsd)
+            _add_point_tangent(data, pos[e], nodes, cpN, k, hh, T, TR, Kc, M)
+
+
+@njit(cache=True, parallel=True)
+def _assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, cp_out, H, colors, nthreads):
+    """:func:`assemble_contact`'s kernel."""
+    # (unpacked once: an array taken from a tuple is a new reference, whose count numba
+    # changes atomically, a cost in the loop over the points)
+    X, D, T, TR, Xa, Da, Xb, Db = cfg
+    conn, elems, hhalf, cpN, cpw = geom
+    kind, prm, grid = road
+    H0, H1 = H
+    ptr, order = colors
+    mu = par[MU]
+    law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
+    if law == _BRUSH:
+        for ie in range(H1.shape[0]):
+            clear(H1[ie])
+    nc = elems.shape[0]
+    est = np.empty((nc, 7))
+    if nthreads == 1:
+        _contact_chunk(order, 0, nc, 1, X, D, T, TR, Xa, Da, Xb, Db, conn, elems, hhalf, cpN, cpw, kind, prm, grid,
+                       par, law, pos, f6, data, want_tangent, est, cp_out, H0, H1)
+    else:
+        for c in range(ptr.shape[0] - 1):
+            for t in prange(nthreads):
+                _contact_chunk(order, ptr[c] + t, ptr[c + 1], nthreads, X, D, T, TR, Xa, Da, Xb, Db, conn, elems,
+                               hhalf, cpN, cpw, kind, prm, grid, par, law, pos, f6, data, want_tangent, est, cp_out,
+                               H0, H1)
+    # the statistics added up in element order, whatever the thread count
+    for ie in range(nc):
+        stats[0] += est[ie, 0]
+        stats[1] += est[ie, 1]
+        stats[2] = max(stats[2], est[ie, 2])
+        for j in range(3, 7):
+            stats[j] += est[ie, j]
+
+
+def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, cp_out, H, colors, nthreads=None):
     """Add contact forces to f6 (nn, 6) and the reduced tangent (-d f_ext / d u) to data.
 
     Normal contact is evaluated at (X, D).  With ``mu > 0`` and ``inv_dt > 0`` friction
@@ -314,69 +411,15 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
              where no closest point is sought); or shape (0, 0, 4) for none
     H : (H0, H1) the brush law's tread deflections (nc, npt, 3) at the start and the end
         of the step (H1 is zero for the points out of contact); empty without it
+    colors : (ptr, order) a colouring of the contact elements (their rows of
+        ``conn[elems]``, :func:`tire_core.coloring.greedy_colors`)
+    nthreads : int, the number of runs each colour is split in (one a thread); the
+        result is the same bit for bit for any number.  Each run takes every
+        nthreads-th element of its colour: the elements in contact lie together, and
+        contiguous runs would give them all to one thread.
     """
-    # (unpacked once: an array taken from a tuple is a new reference, whose count numba
-    # changes atomically, a cost in the loop over the points)
-    X, D, T, TR, Xa, Da, Xb, Db = cfg
-    conn, elems, hhalf, cpN, cpw = geom
-    kind, prm, grid = road
-    H0, H1 = H
-    eps, mu = par[EPS], par[MU]
-    law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
-    if law == _BRUSH:
-        for ie in range(H1.shape[0]):
-            clear(H1[ie])
-    keep = cp_out.shape[0] > 0
-    chi, dchi, ft = np.empty(3), np.empty(3), np.empty(3)
-    tmp, dsd, Nm, Kc = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    M = np.empty((6, 6))
-    for ie in range(elems.shape[0]):
-        e = elems[ie]
-        nodes = conn[e]
-        hh = hhalf[ie]
-        if not keep and _above(X, D, nodes, hh, par[CEILING]):
-            continue
-        for k in range(cpN.shape[0]):
-            _surface_point(X, D, nodes, hh, cpN, k, chi)
-            if keep:
-                cp_out[ie, k, 0], cp_out[ie, k, 1], cp_out[ie, k, 2], cp_out[ie, k, 3] = chi[0], chi[1], 0.0, 0.0
-            # a point above the height field is out of contact: no closest point needed
-            if chi[2] > road_eval(kind, prm, grid, chi[0], chi[1])[0]:
-                continue
-            x, y, g, n, Hr, ok = closest_point(kind, prm, grid, chi[0], chi[1], chi[2])
-            if not ok:
-                stats[3] += 1.0
-            if keep:
-                cp_out[ie, k, 3] = g
-            if g >= 0.0:
-                continue
-            if keep:
-                cp_out[ie, k, 2] = -eps * g
-            w = eps * cpw[ie, k]
-            fn = -w * g
-            stats[0] += 1.0
-            stats[1] += fn * n[2]
-            stats[2] = max(stats[2], -g)
-            ft[0], ft[1], ft[2] = 0.0, 0.0, 0.0
-            ktw = par[KT] * cpw[ie, k]
-            cap = mu * fn / ktw if law == _BRUSH else 0.0
-            if law != _NO_FRICTION:
-                _surface_motion(Xa, Da, Xb, Db, nodes, hh, cpN, k, dchi)
-            if law == _BRUSH:
-                _brush_force(H0, H1, ie, k, dchi, n, ktw, cap, ft, tmp)
-            elif law == _VISCOUS:
-                _viscous_force(dchi, par[INV_DT], n, mu, fn, par[V_REG], ft, tmp)
-            for c in range(3):
-                stats[4 + c] += ft[c]
-            _add_point_force(f6, nodes, cpN, k, hh, fn, n, ft)
-            if not want_tangent:
-                continue
-            _normal_tangent(kind, prm, grid, x, y, n, Hr, g, par[CN] * w, Nm, Kc)
-            if law == _BRUSH:
-                _brush_tangent(H0, ie, k, dchi, n, Nm, (ktw, cap, mu * w * par[CN], par[CN]), Kc, tmp, dsd)
-            elif law == _VISCOUS:
-                _viscous_tangent(dchi, par[INV_DT], n, Nm, mu, fn, w, par[CN], par[V_REG], Kc, tmp, dsd)
-            _add_point_tangent(data, pos[e], nodes, cpN, k, hh, T, TR, Kc, M)
+    return _assemble_contact(cfg, geom, road, par, pos, f6, data, bool(want_tangent), stats, cp_out, H, colors,
+                             threads() if nthreads is None else int(nthreads))
 
 
 @dataclass(frozen=True)
@@ -460,6 +503,8 @@ class Contact(Load):
         if elems.dtype == bool:
             elems = np.flatnonzero(elems)
         self.elements = elems.astype(np.int64)
+        # the parallel kernel's colouring of the contact elements (tire_core.coloring)
+        self.colors = greedy_colors(model.conn[self.elements])
         self.hhalf = 0.5 * model.thickness[self.elements]
         xi, wt = trapezoid_points(int(points))
         self.points = int(points)
@@ -507,7 +552,7 @@ class Contact(Load):
         cfg = (X, D, T, T if TR is None else TR, Xa, Da, Xb, Db)
         geom = (self.model.conn, self.elements, self.hhalf, self.cpN, self.cpw)
         assemble_contact(cfg, geom, (r.kind, r.params, r.grid), par, pos, f6, data, bool(want_tangent), stats,
-                         cp_out, (H0, H1))
+                         cp_out, (H0, H1), self.colors)
         if report is not None:
             report[self.name] = ContactStats.from_array(stats)
 

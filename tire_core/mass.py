@@ -11,9 +11,10 @@ director, with the scalar consistent matrices ``M_phi,IJ = int rho h N^I N^J dA`
 """
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import njit, prange
 
 from .blocks import add_iso_block
+from .coloring import threads
 from .shape import XI_GAUSS, shape
 
 _GN = np.array([shape(*x)[0] for x in XI_GAUSS])     # (4 gp, 4 nodes)
@@ -61,17 +62,35 @@ class MassMatrix:
         return (np.cross(X - c, self.M_phi @ V).sum(axis=0) + np.cross(D, self.M_d @ W).sum(axis=0))
 
     def add_tangent(self, c, TL, TR, pos, data):
-        """Add ``c P_L^T M P_R`` into the reduced tangent data."""
-        _mass_tangent(self.model.conn, self.me_phi, self.me_d, c, TL, TR, pos, data)
+        """Add ``c P_L^T M P_R`` into the reduced tangent data (colour by colour on
+        :func:`tire_core.coloring.threads` threads, as the shell's tangent)."""
+        _mass_tangent(self.model.conn, self.me_phi, self.me_d, c, TL, TR, pos, data, self.model.colors, threads())
 
 
 @njit(cache=True)
-def _mass_tangent(conn, me_phi, me_d, c, TL, TR, pos, data):
-    """Add ``c P_L^T M P_R`` element by element: the nodal block of M is
-    ``diag(M_phi,IJ I3, M_d,IJ I3)``."""
-    for e in range(conn.shape[0]):
+def _mass_chunk(order, lo, hi, conn, me_phi, me_d, c, TL, TR, pos, data):
+    """The elements ``order[lo:hi]`` of :func:`_mass_tangent`."""
+    for i in range(lo, hi):
+        e = order[i]
         pe = pos[e]
         for I in range(4):
             for J in range(4):
                 add_iso_block(data, pe, I, J, TL, conn[e, I], TR, conn[e, J],
                               (c * me_phi[e, I, J], 0.0, 0.0, c * me_d[e, I, J]))
+
+
+@njit(cache=True, parallel=True)
+def _mass_tangent(conn, me_phi, me_d, c, TL, TR, pos, data, colors, nthreads):
+    """Add ``c P_L^T M P_R`` element by element: the nodal block of M is
+    ``diag(M_phi,IJ I3, M_d,IJ I3)``; the elements colour by colour (``colors``,
+    :func:`tire_core.coloring.greedy_colors`), each colour split among ``nthreads``."""
+    ptr, order = colors
+    if nthreads == 1:
+        _mass_chunk(order, 0, conn.shape[0], conn, me_phi, me_d, c, TL, TR, pos, data)
+        return
+    for k in range(ptr.shape[0] - 1):
+        lo = ptr[k]
+        m = ptr[k + 1] - lo
+        for t in prange(nthreads):
+            _mass_chunk(order, lo + t * m // nthreads, lo + (t + 1) * m // nthreads, conn, me_phi, me_d, c, TL, TR,
+                        pos, data)
