@@ -35,6 +35,18 @@ What it measures
     The printout says where the reference's force first and last departs from its
     value at the window's start, so the bracket can be checked.
 
+    ``--spin free`` makes the rig what a drum or plank rig is: the wheel spins on its
+    bearing with the spin inertia I_w of rim, hub and brake (default the quarter car's,
+    cosim.vehicle.QuarterCar.spin_inertia, 0.6 kg m^2; the tire's own inertia is in
+    the model), driven by the tire: the master integrates I_w d(omega)/dt = M_y, the
+    FMU's rim.moment.y, over each (sub)step by semi-implicit Euler (omega from the
+    moment at the step's end, then the angle with the new omega) and feeds the angle
+    and rim.ang_vel.y back as inputs.  It starts at the prescribed spin; give a run-in
+    long enough for the spin to settle to free rolling (the Fx variation over the
+    run-in's last 5 ms is printed).  A mesh's own rolling radius then sets its spin,
+    instead of becoming a slip, so the Fx compared is the cleat's response of a free
+    rolling tire.
+
     For each setting: the wall time (perf_counter) and CPU time (process_time, all
     threads of this process) of the stepping loop over the window only, not the
     initialisation or the run-in; the real-time factor = time / simulated time; the
@@ -276,17 +288,27 @@ def run_setting(unzipdir, md, spec, sc):
         out_names = ["rim.force.x", "rim.force.z", "rim.moment.y"]
         refs_out = [s.vr[n] for n in out_names]
         ref_it, ref_pts = [s.vr["solver.iterations"]], [s.vr["contact.points"]]
-        in_names = ["rim.pos.x", "rim.pos.z", "rim.rot.e0", "rim.rot.e2"]
+        in_names = ["rim.pos.x", "rim.pos.z", "rim.rot.e0", "rim.rot.e2", "rim.ang_vel.y"]
         refs_in = [s.vr[n] for n in in_names]
+        ref_my = [s.vr["rim.moment.y"]]
         discards = [0]
+        # the wheel's spin: prescribed (omega t), or free on its bearing with the spin
+        # inertia I_w, I_w d(omega)/dt = M_y (the tire's moment on the rim about the axle),
+        # integrated by the master per (sub)step, semi-implicit Euler: omega from the
+        # moment at the step's end, then the angle with the new omega
+        wheel = {"theta": 0.0, "omega": omega}
+        free = sc.get("spin", "prescribed") == "free"
 
         def step(t0, dt, depth=0):
             """Advance over [t0, t0 + dt], halving where the FMU discards; iterations."""
             from fmpy.fmi1 import FMICallException
-            a = 0.5 * omega * t0
-            s.s.setReal(refs_in, [v * t0, z, math.cos(a), math.sin(a)])
+            a = 0.5 * (wheel["theta"] if free else omega * t0)
+            s.s.setReal(refs_in, [v * t0, z, math.cos(a), math.sin(a), wheel["omega"]])
             try:
                 s.s.doStep(t0, dt)
+                if free:
+                    wheel["omega"] += dt * s.s.getReal(ref_my)[0] / sc["spin_inertia"]
+                    wheel["theta"] += dt * wheel["omega"]
                 return s.s.getInteger(ref_it)[0]
             except FMICallException as exc:
                 if exc.status != 2 or depth >= 4:
@@ -300,16 +322,19 @@ def run_setting(unzipdir, md, spec, sc):
         F = np.zeros((n, 3))
         iters = np.zeros(n, int)
         points = np.zeros(n, int)
+        spin = np.zeros(n)
         for k in range(n_run_in):
             iters[k] = step(k * h, h)
             F[k] = s.s.getReal(refs_out)
             points[k] = s.s.getInteger(ref_pts)[0]
+            spin[k] = wheel["omega"]
         res["discards_run_in"] = discards[0]
         w, c = time.perf_counter(), time.process_time()
         for k in range(n_run_in, n):
             iters[k] = step(k * h, h)
             F[k] = s.s.getReal(refs_out)
             points[k] = s.s.getInteger(ref_pts)[0]
+            spin[k] = wheel["omega"]
         res["wall"], res["cpu"] = time.perf_counter() - w, time.process_time() - c
         res["discards_window"] = discards[0] - res["discards_run_in"]
         res["warnings"] = s.warnings()
@@ -321,7 +346,7 @@ def run_setting(unzipdir, md, spec, sc):
                iterations_window=int(iters[n_run_in:].sum()),
                iterations_per_substep=float(iters[n_run_in:].sum() / (simulated / dt)))
     res["history"] = {"t": T, "fx": F[:, 0], "fz": F[:, 1], "my": F[:, 2], "iterations": iters,
-                      "contact_points": points}
+                      "contact_points": points, "omega": spin}
     return res
 
 
@@ -437,6 +462,11 @@ def parse_args(argv):
                     help="use a reference cache of another commit or scenario (its scenario wins)")
     ap.add_argument("--window", type=float, default=None,
                     help="simulated time compared and timed [s] (default: the cleat's passage, from the reference)")
+    ap.add_argument("--spin", choices=("prescribed", "free"), default="prescribed",
+                    help="the wheel's spin: prescribed at v / (R0 - d/3) of the reference, or free on its bearing "
+                         "(the master integrates I_w d(omega)/dt = M_y from that start)")
+    ap.add_argument("--spin-inertia", type=float, default=None,
+                    help="I_w of rim, hub and brake [kg m^2] for --spin free (default: the quarter car's)")
     ap.add_argument("--run-in", type=float, default=RUN_IN, help="untimed run before the cleat meets the tread [s]")
     ap.add_argument("--speed", type=float, default=SPEED * 3.6, help="[km/h]")
     ap.add_argument("--load", type=float, default=LOAD, help="init.vertical_load [N]")
@@ -454,6 +484,9 @@ def main(argv=None):
             os.environ[k] = str(a.threads)
     t_start = time.perf_counter()
     sys.path.insert(0, str(ROOT))
+    if a.spin_inertia is None:
+        from cosim.vehicle import QuarterCar
+        a.spin_inertia = QuarterCar().spin_inertia
     import tempfile
     import numpy as np
     with tempfile.TemporaryDirectory(prefix="bench_fmu_cleat_") as work:
@@ -508,7 +541,7 @@ def _bench(a, work, np):
           f"CPUs {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}", flush=True)
 
     sc_cli = {"speed": a.speed / 3.6, "load": a.load, "cleat": list(CLEAT), "run_in": a.run_in,
-              "step": COMM_STEP, "window": a.window}
+              "step": COMM_STEP, "window": a.window, "spin": a.spin, "spin_inertia": a.spin_inertia}
     specs = list(dict.fromkeys(a.settings))
     ref_spec = a.reference
     key = cache_key(commit, diff, code, sc_cli, ref_spec)
@@ -525,7 +558,8 @@ def _bench(a, work, np):
               f"{p['wall']:.0f} s: rim height {p['init.rim_height'] * 1e3:.2f} mm, unloaded radius "
               f"{p['tire.unloaded_radius'] * 1e3:.2f} mm, Fz {p['rim.force.z']:.1f} N"
               + (f"; FMU warnings: {p['warnings']}" if p["warnings"] else ""))
-    print(f"scenario: {sc['speed'] * 3.6:.0f} km/h, fixed axle at {sc['load']:.0f} N, spin {sc['omega']:.4f} rad/s "
+    spin = (f"free spin (I_w {sc['spin_inertia']:g} kg m2) from" if sc.get("spin") == "free" else "spin")
+    print(f"scenario: {sc['speed'] * 3.6:.0f} km/h, fixed axle at {sc['load']:.0f} N, {spin} {sc['omega']:.4f} rad/s "
           f"(v / (R0 - d/3) of the reference: R0 {sc['reference_unloaded_radius'] * 1e3:.2f} mm, d "
           f"{sc['reference_deflection'] * 1e3:.2f} mm), cleat {sc['cleat'][0] * 1e3:g} x {sc['cleat'][1] * 1e3:g} mm "
           f"(edge {sc['cleat'][2] * 1e3:g} mm) centred {sc['cleat_x'] * 1e3:.1f} mm ahead at t = 0 (tread front "
