@@ -3,6 +3,7 @@ import csv
 import os
 
 import numpy as np
+import pytest
 
 from tire_core.cli import demo, press
 
@@ -36,10 +37,17 @@ def test_cleat_cli_writes_histories_and_plot(tmp_path):
     out = tmp_path / "cleat"
     assert cleat.main(["--around", "24", "--across", "6", "--speed", "20", "--distance", "0.01",
                        "--dt", "2e-4", "--out", str(out)]) == 0
-    rows = list(csv.DictReader(open(out / "cleat_20kmh.csv")))
-    assert len(rows) == 9
-    t = np.array([float(r["t [s]"]) for r in rows])
-    assert np.allclose(np.diff(t), 2e-4)
-    Fz = np.array([float(r["Fz [N]"]) for r in rows])
-    assert np.all(Fz > 1e3)          # the tire stands on the ground at 20 mm deflection
+    runs = {}
+    for rig in ("prescribed", "free"):          # both rigs by default, the file names say which
+        rows = list(csv.DictReader(open(out / f"cleat_20kmh_{rig}.csv")))
+        assert len(rows) == 9
+        t = np.array([float(r["t [s]"]) for r in rows])
+        assert np.allclose(np.diff(t), 2e-4)
+        Fz = np.array([float(r["Fz [N]"]) for r in rows])
+        assert np.all(Fz > 1e3)          # the tire stands on the ground at 20 mm deflection
+        runs[rig] = Fz, np.array([float(r["omega [rad/s]"]) for r in rows])
+    (Fz_p, w_p), (Fz_f, w_f) = runs["prescribed"], runs["free"]
+    assert np.all(w_p == w_p[0]) and np.ptp(w_f) > 0     # prescribed spin; the free one moves
+    assert w_f[0] == pytest.approx(w_p[0], rel=1e-3)      # from the same free-rolling start
+    assert Fz_f[0] == pytest.approx(Fz_p[0], rel=1e-3)
     assert (out / "cleat.png").stat().st_size > 0

@@ -4,15 +4,23 @@ the rolling and braking checks (paper section 4.4; DESIGN.md points 5-7).
 :class:`RollingSetup` inflates the tire, presses it statically onto flat ground to the
 axle height, and gives it the rigid velocity field of the rim (translation + spin);
 :func:`run` integrates with the modified midpoint rule and records the force and moment
-that the tire puts on the rim, and the contact forces.
+that the tire puts on the rim, the spin rate and the contact forces.
+
+Two rigs hold the axle (``spin``): "prescribed" spins the rim at a fixed rate, so every
+change of the rolling radius is a change of slip; "free" lets the wheel spin on its
+bearing with the inertia of rim, hub and brake (:data:`SPIN_INERTIA`), driven by the
+tire and by an optional drive or brake torque, as on a real drum or flat-plank rig.
 """
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import ConvergenceError, ModelError
 from .experiments import lowest_point
+from .rim import rim_load
 from .road import CLEAT_EDGE, Cleat, Flat
+from .rotation import quat_from_rotvec, quat_multiply
 from .settings import ContactSettings, FrictionSettings, PressureSettings, Settings, SolverSettings
 from .tire_on_rim import TireOnRim
 
@@ -33,6 +41,15 @@ ROLLING_HALVINGS = 6
 #: gravity (the fixed axle carries the tire), a failing step halved up to
 #: :data:`ROLLING_HALVINGS` times
 ROLLING_SETTINGS = Settings().with_(**{"gravity": 0.0, "solver.max_halvings": ROLLING_HALVINGS})
+#: spin inertia [kg m^2] of the rim, hub and brake disc that the free-spin rig turns with
+#: the tire (the tire's own inertia, 0.8 kg m^2 for the default tire, is in the shell
+#: model): the quarter car's I_w, ``cosim.vehicle.QuarterCar.spin_inertia``, its estimate
+#: for a 17-inch alloy wheel with a 300 mm disc (cosim/vehicle.py).  tire_core does not
+#: import cosim; tests/test_free_spin.py checks that the two agree.
+SPIN_INERTIA = 0.6
+#: the fixed-axle rigs (:class:`RollingSetup` ``spin``): the spin rate prescribed, or the
+#: wheel free on its bearing
+SPINS = ("prescribed", "free")
 
 
 @dataclass
@@ -47,11 +64,13 @@ class RollingRun:
     iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     wall: float = 0.0
     cleat_x: float = float("nan")                                          # cleat centre [m], cleat runs
+    omega: np.ndarray = field(default_factory=lambda: np.zeros(0))        # rim spin rate about +Y [rad/s]
+    spin: str = "prescribed"                                               # the rig (RollingSetup.spin)
 
     def as_columns(self):
         return {"t [s]": self.t, "x [m]": self.x, "Fx [N]": self.force[:, 0], "Fy [N]": self.force[:, 1],
                 "Fz [N]": self.force[:, 2], "Mx [N m]": self.moment[:, 0], "My [N m]": self.moment[:, 1],
-                "Mz [N m]": self.moment[:, 2], "contact Fz [N]": self.contact,
+                "Mz [N m]": self.moment[:, 2], "omega [rad/s]": self.omega, "contact Fz [N]": self.contact,
                 "friction Fx [N]": self.friction[:, 0], "Newton iterations": self.iterations}
 
 
@@ -69,7 +88,10 @@ class RollingSetup(TireOnRim):
     slip : float
         Longitudinal slip of the rim spin: omega = (1 + slip) speed / R_e, with the
         effective rolling radius R_e = R_0 - deflection/3 (a common approximation for
-        radial tires).  slip < 0 brakes, > 0 drives.
+        radial tires).  slip < 0 brakes, > 0 drives.  With ``spin="free"`` it is the
+        start of the spin only: ``slip=free_rolling_slip(...)`` starts the wheel at free
+        rolling (as the cleat CLI does); from the R_e estimate (slip 0) it settles there
+        by itself, in about 60 ms at 5 m/s on 32 x 8 (tests/test_free_spin.py).
     road : Road, optional
         Road for the run (default flat at the ground height).  Its ground must be at the
         height of the static press-down ground, ``self.ground``.
@@ -77,11 +99,71 @@ class RollingSetup(TireOnRim):
         Pressure, contact, friction, damping, solver (default :data:`ROLLING_SETTINGS`;
         change single ones by dotted name, ``ROLLING_SETTINGS.with_(**{"pressure.inflation":
         2.0e5})``).
+    spin : {"prescribed", "free"}
+        The rig (:data:`SPINS`).  "prescribed" (default): the rim spins at the constant
+        rate above, whatever the tire does, and any change of the rolling radius is a
+        change of slip.  "free": the wheel spins on its bearing, its spin rate omega a
+        state of the rig, ``spin_inertia d(omega)/dt = M_y + T`` with M_y the moment of
+        the tire on the rim about the axle (+Y) and T the drive torque; the tire drives
+        it, as on a drum or a flat-plank rig.
+    spin_inertia : float
+        I_w [kg m^2] of what spins with the rim besides the tire (rim, hub, brake disc;
+        the tire's inertia is in the shell model); default :data:`SPIN_INERTIA`, the
+        quarter car's.  Used with ``spin="free"`` only.
+    drive_torque : float or callable
+        T [N m] on the spin about +Y, a number or a function of time: > 0 drives, < 0
+        brakes.  Used with ``spin="free"`` only (default 0: free rolling).
+
+    The free spin is stepped with the tire, one rim step per step of :meth:`step_to`
+    (each of :func:`run`), staggered, with h the step and M_y the moment of the tire on
+    the rim over a step (:func:`~tire_core.rim.rim_load`, the mean over the step):
+
+    1. predictor: ``omega_p = omega_0 + h (M_y,prev + T) / I_w`` with the moment of the
+       last step (0 before the first: the start is meant to be free rolling) and the
+       torque at the step's middle;
+    2. the tire's midpoint step, the rim turning at a constant angular acceleration from
+       omega_0 to omega_p, by ``h (omega_0 + omega_p) / 2``;
+    3. corrector: the bead nodes end the midpoint step as its recursion
+       ``V_1 = 2 (X_1 - X_0) / h - V_0`` leaves them, turning at about omega_p; the rim
+       brings them to its own new spin omega_1, an impulse (dP, dL) on the tire that is
+       affine in omega_1, and rim and tire share the step's angular momentum::
+
+           I_w (omega_1 - omega_0) = h (M_y + T) - dL_y(omega_1)
+
+       solved for omega_1.  The step's recorded force and moment on the rim are those
+       of the bead reactions less that impulse over h, so the corrector reads
+       ``I_w (omega_1 - omega_0) = h (M_y + T)`` in the recorded M_y.
+
+    Hence, over a run, ``I_w (omega_end - omega_start) = sum (M_y + T) h`` holds to
+    round-off (the midpoint quadrature of ``I_w d(omega)/dt = M_y + T``), and so does the
+    angular momentum about the axle of rim and tire together, ``L_tire + I_w omega``,
+    which changes by the impulse of the torque and the road only (to the Newton
+    tolerance).  The corrector is the update of a rigid body of rim and bead rows, so
+    the bead nodes' inertia, which is in the reactions, does not feed the predictor's
+    error back (no added-mass instability: stable down to I_w = 0.003 kg m^2, a
+    sixteenth of the bead rows' inertia, on 24 x 6).  The turn that the tire sees differs
+    from that of the implicit midpoint rule for rim and tire together by ``h (omega_p -
+    omega_1) / 2``, which is O(h^3) per step: the scheme is of second order, as the
+    tire's step (the spin of a wheel in the air spun up by a smooth torque pulse changes
+    by 4.8 and 9.5 times less per halving of the step from 4e-4 s to 5e-5 s; below
+    that, changes of 5e-5 of it per halving remain, with or without damping).
+    ``solver.rim_extrapolation`` does not apply: the rig, not a master, gives the rim's
+    motion.
     """
 
-    def __init__(self, tire, deflection=0.02, speed=5.0, slip=0.0, road=None, settings=ROLLING_SETTINGS):
+    def __init__(self, tire, deflection=0.02, speed=5.0, slip=0.0, road=None, settings=ROLLING_SETTINGS,
+                 spin="prescribed", spin_inertia=SPIN_INERTIA, drive_torque=0.0):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
+        if not isinstance(spin, str) or spin not in SPINS:
+            raise ModelError(f"rig spin {spin!r} is not one of {', '.join(SPINS)}")
+        if (isinstance(spin_inertia, bool) or not isinstance(spin_inertia, numbers.Real)
+                or not np.isfinite(spin_inertia) or spin_inertia <= 0):
+            raise ModelError(f"spin inertia {spin_inertia!r} must be a finite number > 0 [kg m^2] (rim, hub and "
+                             f"brake; default {SPIN_INERTIA} from the quarter car)")
+        if not callable(drive_torque) and (isinstance(drive_torque, bool) or not isinstance(drive_torque, numbers.Real)
+                                           or not np.isfinite(drive_torque)):
+            raise ModelError(f"drive torque {drive_torque!r} must be a finite number [N m] or a function of time")
         super().__init__(tire, settings)
         inf = self.inflate()
         self.ground = float(lowest_point(tire, inf.state)[2])
@@ -97,14 +179,96 @@ class RollingSetup(TireOnRim):
         self.effective_radius = R0 - deflection / 3.0
         self.omega = (1.0 + slip) * speed / self.effective_radius
         self.speed = speed
+        self.spin = spin
+        self.spin_inertia = float(spin_inertia)
+        self.drive_torque = drive_torque if callable(drive_torque) else float(drive_torque)
+        self.last_moment = 0.0          # M_y of the last step [N m], the free spin's predictor
         self.centre0 = np.array([0.0, 0.0, -deflection])
         # the bead nodes are on the rim: their reference positions are rim coordinates
         self.state = self.start(0.0, self.centre0, [1.0, 0.0, 0.0, 0.0], [speed, 0.0, 0.0], [0.0, self.omega, 0.0],
                                 st.X, st.D)
 
+    def torque(self, t):
+        """The drive (> 0) or brake (< 0) torque on the spin at time t [N m]."""
+        T = self.drive_torque(t) if callable(self.drive_torque) else self.drive_torque
+        T = float(T)
+        if not np.isfinite(T):
+            raise ModelError(f"drive torque {T!r} at t = {t:.6g} s must be finite [N m]")
+        return T
+
+    def step_to(self, state, t, max_halvings=None):
+        """One step to time ``t`` (:meth:`TireOnRim.step_to`); with the free spin, the
+        rim's spin is stepped with it (the class docstring gives the scheme) and
+        :attr:`omega` is its rate at ``t``."""
+        if self.spin == "prescribed":
+            return super().step_to(state, t, max_halvings)
+        t0 = float(state.t)
+        h = t - t0
+        if not np.isfinite(h) or h <= 0:
+            raise ModelError(f"step from t = {t0!r} to {t!r} must be forward in time [s]")
+        T = self.torque(t0 + 0.5 * h)
+        w0 = self.omega
+        wp = w0 + h * (self.last_moment + T) / self.spin_inertia
+        self._spin_segment(t0, h, w0, wp)
+        halvings = self.config.solver.max_halvings if max_halvings is None else int(max_halvings)
+        new, info, F, M = self._advance(state, h, halvings)
+        new.t = t
+        # the bead nodes end the step as the midpoint recursion leaves them (near omega_p);
+        # the rim brings them to its own new spin omega_1, an impulse on the tire of
+        # (dP0, dL0) + omega_1 (P1, L1), and rim and tire share the step's angular
+        # momentum: I_w (omega_1 - omega_0) = h (M_y + T) - dL_y(omega_1)
+        b = self.tire.bead
+        c1 = self.rim.centre(t)
+        axis = np.array([0.0, 1.0, 0.0])
+        dV0, dW0 = np.zeros_like(new.V), np.zeros_like(new.W)
+        V1, W1 = np.zeros_like(new.V), np.zeros_like(new.W)
+        dV0[b] = [self.speed, 0.0, 0.0] - new.V[b]
+        dW0[b] = -new.W[b]
+        V1[b] = np.cross(axis, new.X[b] - c1)
+        W1[b] = np.cross(axis, new.D[b])
+        mass = self.mass
+        dP0, dL0 = mass.linear_momentum(dV0), mass.angular_momentum(new.X, new.D, dV0, dW0, c1)
+        P1, L1 = mass.linear_momentum(V1), mass.angular_momentum(new.X, new.D, V1, W1, c1)
+        w1 = (self.spin_inertia * w0 + h * (float(M[1]) + T) - dL0[1]) / (self.spin_inertia + L1[1])
+        new.V[b] = [self.speed, 0.0, 0.0] + w1 * V1[b]       # the rim's velocity field
+        new.W[b] = w1 * W1[b]
+        F = F - (dP0 + w1 * P1) / h
+        M = M - (dL0 + w1 * L1) / h
+        self.omega = w1
+        self.last_moment = float(M[1])
+        return new, info, F, M
+
+    def _advance(self, state, h, halvings):
+        """The tire's midpoint step of ``h`` from ``state``, split in halves where Newton
+        fails (up to ``halvings`` times), and the force and moment of the tire on the rim
+        over it: the mean over the substeps (each of :func:`~tire_core.rim.rim_load`), so
+        that a halved step gives the spin the impulse of all its substeps."""
+        new, info = self.integrator.step(state, h)
+        if new is not None:
+            return (new, info) + tuple(rim_load(self.tire, self.rim, state, new, info))
+        if halvings <= 0:
+            raise ConvergenceError(f"time step failed at t = {state.t + h:.6g} s with dt = {h:.3g} s: {info.reason}")
+        mid, _, F0, M0 = self._advance(state, 0.5 * h, halvings - 1)
+        new, info, F1, M1 = self._advance(mid, 0.5 * h, halvings - 1)
+        return new, info, 0.5 * (F0 + F1), 0.5 * (M0 + M1)
+
+    def _spin_segment(self, t0, h, w0, w1):
+        """The rim over ``[t0, t0 + h]``: from its pose at t0, the axle moving on at the
+        speed, turning about +Y at a constant angular acceleration from ``w0`` to ``w1``
+        [rad/s] (the cubic Hermite blend of :class:`~tire_core.rim.RimMotion` with these
+        ends is that motion: its rotation vector stays on the axis)."""
+        rim = self.rim
+        ca, qa = rim.centre(t0), rim.quaternion(t0)
+        v = np.array([self.speed, 0.0, 0.0])
+        wa, wb = np.array([0.0, w0, 0.0]), np.array([0.0, w1, 0.0])
+        qb = quat_multiply(quat_from_rotvec(0.5 * h * (wa + wb)), qa)
+        rim.set_state(np.concatenate([[t0, h], ca, qa / np.linalg.norm(qa), v, wa, ca + h * v,
+                                      qb / np.linalg.norm(qb), v, wb, [t0], v, wa]))
+
 
 def run(setup, t_end, dt=1e-4, callback=None, progress=None):
-    """Integrate a :class:`RollingSetup` to ``t_end``, recording the rim loads per step.
+    """Integrate a :class:`RollingSetup` to ``t_end``, recording the rim loads and the
+    spin rate per step (``omega``: the prescribed one, or the free spin's state).
 
     Communication times are ``k dt`` from an integer counter.  Raises ConvergenceError
     with the time and the reason when a step fails even after halving.
@@ -113,7 +277,7 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
     n = int(round(t_end / dt))
     if n < 1:
         raise ModelError(f"t_end = {t_end!r} must be at least one step dt = {dt!r}")
-    out = {k: [] for k in ("t", "x", "F", "M", "c", "fr", "it")}
+    out = {k: [] for k in ("t", "x", "F", "M", "c", "fr", "it", "w")}
     st = setup.state
     t_start = st.t
     t0 = time.perf_counter()
@@ -128,6 +292,7 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
         out["c"].append(cs.normal_force)
         out["fr"].append(cs.friction_force)
         out["it"].append(info.iterations)
+        out["w"].append(setup.omega)
         st = new
         if callback is not None:
             callback(st, info)
@@ -135,7 +300,8 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
             progress((k + 1) / n)
     setup.state = st
     return RollingRun(np.array(out["t"]), np.array(out["x"]), np.array(out["F"]), np.array(out["M"]),
-                      np.array(out["c"]), np.array(out["fr"]), np.array(out["it"]), time.perf_counter() - t0)
+                      np.array(out["c"]), np.array(out["fr"]), np.array(out["it"]), time.perf_counter() - t0,
+                      omega=np.array(out["w"], float), spin=getattr(setup, "spin", "prescribed"))
 
 
 #: distance rolled in each run of :func:`free_rolling_slip` [m]
@@ -184,17 +350,19 @@ def cleat_clearance(setup, height=0.010, width=0.020, edge=CLEAT_EDGE):
 
 
 def cleat_setup(tire, speed, deflection=0.02, cleat_x=None, height=0.010, width=0.020, approach=0.010, slip=0.0,
-                settings=ROLLING_SETTINGS):
+                settings=ROLLING_SETTINGS, spin="prescribed", spin_inertia=SPIN_INERTIA, drive_torque=0.0):
     """Fixed-axle cleat test: the cleat (default 10 x 20 mm) at ``cleat_x`` ahead of the
     axle on the ground of the static press-down (default: ``approach`` [m] beyond
     :func:`cleat_clearance`, so that the cleat meets the tread after the axle has
     travelled ``approach``).  Give ``slip=free_rolling_slip(...)`` to spin the rim at the
-    free-rolling speed.
+    free-rolling speed (with ``spin="free"``: to start it there).  ``spin``,
+    ``spin_inertia`` and ``drive_torque`` choose the rig (:class:`RollingSetup`).
 
     Raises ModelError if the cleat would touch the statically pressed tire at the start
     (``cleat_x`` below :func:`cleat_clearance`): the run would start with the cleat
     inside the tread, an impact that is not the test's."""
-    s = RollingSetup(tire, deflection, speed, slip, settings=settings)
+    s = RollingSetup(tire, deflection, speed, slip, settings=settings, spin=spin, spin_inertia=spin_inertia,
+                     drive_torque=drive_torque)
     clear = cleat_clearance(s, height, width)
     if cleat_x is None:
         cleat_x = clear + float(approach)
