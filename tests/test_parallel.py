@@ -9,7 +9,7 @@ from conftest import random_state
 from tire_core import Isotropic, ModelError, Section, ShellModel
 from tire_core import coloring
 from tire_core.assembly import DofMap, internal
-from tire_core.coloring import check_colors, greedy_colors, set_threads
+from tire_core.coloring import RUN, check_colors, greedy_colors, set_threads
 from tire_core.constraints import Constraints
 from tire_core.contact import Contact
 from tire_core.dynamics import DynamicState, MidpointIntegrator
@@ -37,27 +37,30 @@ def _meshes():
             "sphere": sphere(1.0, 3)[1]}
 
 
+@pytest.mark.parametrize("run", [1, 4, RUN])
 @pytest.mark.parametrize("name", sorted(_meshes()))
-def test_colouring_covers_every_element_once_and_no_colour_shares_a_node(name):
+def test_colouring_covers_every_element_once_and_no_colour_shares_a_node(name, run):
     conn = _meshes()[name]
-    ptr, order = greedy_colors(conn)
-    assert ptr[0] == 0 and ptr[-1] == len(conn) and np.all(np.diff(ptr) > 0)
+    cptr, bptr, order = greedy_colors(conn, run)
+    assert cptr[0] == 0 and cptr[-1] == len(bptr) - 1 and np.all(np.diff(cptr) > 0)
+    assert bptr[0] == 0 and bptr[-1] == len(conn) and np.all(np.diff(bptr) >= 1) and np.all(np.diff(bptr) <= run)
     assert np.array_equal(np.sort(order), np.arange(len(conn)))         # each element exactly once
-    for c in range(len(ptr) - 1):
-        members = order[ptr[c]:ptr[c + 1]]
-        assert np.all(np.diff(members) > 0)                                # in element order
-        nodes = conn[members].ravel()
-        assert np.unique(nodes).size == nodes.size, f"colour {c} has two elements on one node"
-    assert check_colors(conn, (ptr, order))
-    assert len(ptr) - 1 <= 8
-    # a wrong colouring is seen as one
-    bad = (np.array([0, len(conn)]), np.arange(len(conn)))
-    assert not check_colors(conn, bad)
+    for c in range(len(cptr) - 1):
+        runs = [order[bptr[r]:bptr[r + 1]] for r in range(cptr[c], cptr[c + 1])]
+        for members in runs:                                              # a run: consecutive elements
+            assert np.array_equal(members, np.arange(members[0], members[0] + len(members)))
+        nodes = np.concatenate([np.unique(conn[members]) for members in runs])
+        assert np.unique(nodes).size == nodes.size, f"colour {c} has two runs on one node"
+    assert check_colors(conn, (cptr, bptr, order))
+    assert len(cptr) - 1 <= 8
+    # a wrong colouring is seen as one: every run in one colour
+    if len(cptr) > 2:
+        assert not check_colors(conn, (np.array([0, len(bptr) - 1]), bptr, order))
 
 
 def test_a_structured_mesh_gets_four_balanced_colours():
-    ptr, _ = greedy_colors(rectangle(1.0, 1.0, 8, 6)[1])
-    assert np.array_equal(np.diff(ptr), [12, 12, 12, 12])
+    cptr, bptr, _ = greedy_colors(rectangle(1.0, 1.0, 8, 6)[1])
+    assert np.array_equal(np.diff(cptr), [12, 12, 12, 12]) and np.array_equal(bptr, np.arange(49))
 
 
 def _on_each_count(fn):

@@ -7,70 +7,93 @@ Two elements that share no node touch disjoint rows and entries, so the elements
 *colour* (a set in which no two share a node) can be evaluated at once, on any number of
 threads, with no race and no lock.  The kernels go through the colours one after the
 other and split each colour among the threads.  Every row and entry then receives its
-elements' contributions in the colour order, whatever the thread count: the force and
-the tangent are the same bit for bit on 1 thread and on 2 (the FMU's state rollback
-relies on a step being repeatable).  Scalar sums (the strain energy, the force's
-round-off size, the contact statistics) are kept per element and added up serially in
-element order after the parallel loop, for the same reason.
+elements' contributions in the same order whatever the thread count: the force and the
+tangent are the same bit for bit on 1 thread and on 2 (the FMU's state rollback relies
+on a step being repeatable).  Scalar sums (the strain energy, the force's round-off
+size, the contact statistics) are kept per element and added up serially in element
+order after the parallel loop, for the same reason.
 
-The colouring is greedy, element by element: the lowest colour that none of the
-elements sharing a node with it has taken.  A structured quad mesh gets 4 colours (5 or
-6 where a ring closes on an odd count), about a quarter of the elements each.  It is
-computed once per model (:attr:`tire_core.model.ShellModel.colors`) and per contact.
+The colouring is greedy, and of *runs* of consecutive elements rather than of single
+elements: the lowest colour that no run sharing a node with it has taken.  A run is
+evaluated by one thread, in element order.  With single elements (``block=1``) a
+structured quad mesh gets 4 colours, each element's neighbours are in the other three,
+and a thread reads each node's data once per colour: the serial kernels ran 10 %
+(force) and 15 % (force and tangent) slower than in plain element order.  Runs of
+:data:`RUN` elements keep the neighbours along a mesh row together and cost nothing
+(bench/bench_assembly.py).  The shell's and the mass's colouring is computed once per
+model (:attr:`tire_core.model.ShellModel.colors`); the contact colours its elements
+singly (:class:`tire_core.contact.Contact`), since its work lies in the few elements in
+contact, which the threads must share.
 
 Threads: ``SHELLTIRE_THREADS`` (read once, at the first kernel call), or
-:func:`set_threads`; default 1.  One thread runs the kernels without starting a parallel
-region.  The count is capped at numba's ``NUMBA_NUM_THREADS`` (default: the cores).
+:func:`set_threads`; default 1, and one thread runs the kernels without starting a
+parallel region.  The count is capped at numba's ``NUMBA_NUM_THREADS`` (default: the
+cores).  See the README's performance notes for when 2 pay.
 """
 import os
 
 import numpy as np
 
 THREADS_ENV = "SHELLTIRE_THREADS"
+#: elements per run of the shell's and the mass's colouring (see the module's text)
+RUN = 16
 DEFAULT_THREADS = 1
 
 _threads = []       # [n] once read or set
 
 
-def greedy_colors(conn):
-    """Greedy colouring of the elements (ne, k) so that no two of one colour share a node.
+def greedy_colors(conn, block=1):
+    """Greedy colouring of runs of ``block`` consecutive elements (ne, k) so that no two
+    runs of one colour share a node (block = 1: of the elements themselves).
 
     Returns
     -------
-    (ptr, order) : int64 arrays (ncolors + 1,) and (ne,): the elements of colour c are
-        ``order[ptr[c]:ptr[c + 1]]``, in increasing element number
+    (cptr, bptr, order) : int64 arrays (ncolors + 1,), (nblocks + 1,) and (ne,): the
+        runs of colour c are ``cptr[c]`` to ``cptr[c + 1] - 1``, run b holds the
+        elements ``order[bptr[b]:bptr[b + 1]]`` (in increasing element number), and the
+        runs of a colour follow one another in ``order``
     """
     conn = np.asarray(conn, np.int64)
     ne = conn.shape[0]
-    color = np.empty(ne, np.int64)
+    block = max(1, int(block))
+    nb = -(-ne // block)
+    color = np.empty(nb, np.int64)
     if ne:
         used = [0] * (int(conn.max()) + 1)      # per node: bit mask of the colours at it
-        for e, nodes in enumerate(conn.tolist()):
+        for b in range(nb):
+            nodes = set(conn[b * block:(b + 1) * block].ravel().tolist())
             taken = 0
             for n in nodes:
                 taken |= used[n]
             c = (~taken & (taken + 1)).bit_length() - 1     # lowest colour not taken
-            color[e] = c
+            color[b] = c
             bit = 1 << c
             for n in nodes:
                 used[n] |= bit
-    order = np.argsort(color, kind="stable").astype(np.int64)
-    ptr = np.zeros((color.max() + 2) if ne else 1, np.int64)
-    np.add.at(ptr, color + 1, 1)
-    return np.cumsum(ptr), order
+    runs = np.argsort(color, kind="stable")
+    sizes = np.minimum(block, ne - runs * block)
+    order = np.concatenate([np.arange(b * block, b * block + m) for b, m in zip(runs, sizes)]) if ne \
+        else np.zeros(0, np.int64)
+    bptr = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    cptr = np.zeros((color.max() + 2) if ne else 1, np.int64)
+    np.add.at(cptr, color + 1, 1)
+    return np.cumsum(cptr), bptr, order.astype(np.int64)
 
 
 def check_colors(conn, colors):
-    """True if ``colors`` (ptr, order) covers every element of conn once and no two
-    elements of a colour share a node."""
-    ptr, order = colors
+    """True if ``colors`` (cptr, bptr, order) covers every element of conn once and no
+    two runs of one colour share a node."""
+    cptr, bptr, order = colors
     conn = np.asarray(conn)
-    if ptr[0] != 0 or ptr[-1] != conn.shape[0] or np.any(np.diff(ptr) < 0):
+    if cptr[0] != 0 or cptr[-1] != bptr.size - 1 or bptr[0] != 0 or bptr[-1] != conn.shape[0]:
+        return False
+    if np.any(np.diff(cptr) < 0) or np.any(np.diff(bptr) < 1):
         return False
     if not np.array_equal(np.sort(order), np.arange(conn.shape[0])):
         return False
-    for c in range(ptr.size - 1):
-        nodes = conn[order[ptr[c]:ptr[c + 1]]].ravel()
+    for c in range(cptr.size - 1):
+        nodes = np.concatenate([np.unique(conn[order[bptr[r]:bptr[r + 1]]]) for r in range(cptr[c], cptr[c + 1])]
+                               or [np.zeros(0, np.int64)])
         if np.unique(nodes).size != nodes.size:
             return False
     return True

@@ -355,7 +355,7 @@ def _assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, 
     conn, elems, hhalf, cpN, cpw = geom
     kind, prm, grid = road
     H0, H1 = H
-    ptr, order = colors
+    cptr, bptr, order = colors
     mu = par[MU]
     law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
     if law == _BRUSH:
@@ -367,11 +367,11 @@ def _assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, 
         _contact_chunk(order, 0, nc, 1, X, D, T, TR, Xa, Da, Xb, Db, conn, elems, hhalf, cpN, cpw, kind, prm, grid,
                        par, law, pos, f6, data, want_tangent, est, cp_out, H0, H1)
     else:
-        for c in range(ptr.shape[0] - 1):
+        for c in range(cptr.shape[0] - 1):
             for t in prange(nthreads):
-                _contact_chunk(order, ptr[c] + t, ptr[c + 1], nthreads, X, D, T, TR, Xa, Da, Xb, Db, conn, elems,
-                               hhalf, cpN, cpw, kind, prm, grid, par, law, pos, f6, data, want_tangent, est, cp_out,
-                               H0, H1)
+                _contact_chunk(order, bptr[cptr[c]] + t, bptr[cptr[c + 1]], nthreads, X, D, T, TR, Xa, Da, Xb, Db,
+                               conn, elems, hhalf, cpN, cpw, kind, prm, grid, par, law, pos, f6, data, want_tangent,
+                               est, cp_out, H0, H1)
     # the statistics added up in element order, whatever the thread count
     for ie in range(nc):
         stats[0] += est[ie, 0]
@@ -411,8 +411,8 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
              where no closest point is sought); or shape (0, 0, 4) for none
     H : (H0, H1) the brush law's tread deflections (nc, npt, 3) at the start and the end
         of the step (H1 is zero for the points out of contact); empty without it
-    colors : (ptr, order) a colouring of the contact elements (their rows of
-        ``conn[elems]``, :func:`tire_core.coloring.greedy_colors`)
+    colors : (cptr, bptr, order) a colouring of the single contact elements (of their
+        rows of ``conn[elems]``, :func:`tire_core.coloring.greedy_colors` with block 1)
     nthreads : int, the number of runs each colour is split in (one a thread); the
         result is the same bit for bit for any number.  Each run takes every
         nthreads-th element of its colour: the elements in contact lie together, and

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import LOCAL_POS, add_iso_block, clear, scatter
-from .coloring import greedy_colors, threads
+from .coloring import RUN, greedy_colors, threads
 from .shape import (FORM_COLS, FORM_PTR, FORM_ROWS, FORM_VALS, N_GP, N_STRAIN,
                     XI_GAUSS, W_GAUSS, shape)
 
@@ -409,13 +409,13 @@ def _force_chunk(order, lo, hi, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f
 
 @njit(cache=True, parallel=True)
 def _shell_force(L, R, ref, colors, nthreads, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out):
-    """:func:`shell_force` on ``nthreads`` threads: colour by colour, each colour split
-    in nthreads runs of elements (one thread: no parallel region at all); the energy and
-    the round-off size added up in element order afterwards."""
+    """:func:`shell_force` on ``nthreads`` threads: colour by colour, the runs of each
+    colour split in nthreads parts (one thread: no parallel region at all); the energy
+    and the round-off size added up in element order afterwards."""
     XL, DL = L
     XR, DR = R
     conn, s0, Dw = ref
-    ptr, order = colors
+    cptr, bptr, order = colors
     ne = conn.shape[0]
     We = np.empty(ne if want_energy else 0)
     Ne = np.empty(ne if want_noise else 0)
@@ -423,12 +423,12 @@ def _shell_force(L, R, ref, colors, nthreads, s_prev, a, visc, f6, noise, want_e
         _force_chunk(order, 0, ne, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise,
                      s_out, We, Ne)
     else:
-        for c in range(ptr.shape[0] - 1):
-            lo = ptr[c]
-            m = ptr[c + 1] - lo
+        for c in range(cptr.shape[0] - 1):
+            r0 = cptr[c]
+            m = cptr[c + 1] - r0
             for t in prange(nthreads):
-                _force_chunk(order, lo + t * m // nthreads, lo + (t + 1) * m // nthreads, XL, DL, XR, DR, conn,
-                             s0, Dw, s_prev, a, visc, f6, want_energy, want_noise, s_out, We, Ne)
+                _force_chunk(order, bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads], XL, DL, XR, DR,
+                             conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise, s_out, We, Ne)
     Wtot = 0.0
     if want_energy:
         for e in range(ne):
@@ -459,7 +459,7 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     W : float, strain energy at q_R (or 0)
     """
     if colors is None:
-        colors = greedy_colors(ref[0])
+        colors = greedy_colors(ref[0], RUN)
     return _shell_force(L, R, ref, colors, threads(), s_prev, a, visc, f6, noise, want_energy, want_noise, s_out)
 
 
@@ -569,7 +569,7 @@ def _shell_assemble(L, R, ref, colors, nthreads, s_prev, a, visc, pos, f6, data,
     XL, DL, TL = L
     XR, DR, TR = R
     conn, s0, Dw = ref
-    ptr, order = colors
+    cptr, bptr, order = colors
     ne = conn.shape[0]
     We = np.empty(ne)
     Ne = np.empty(ne)
@@ -577,12 +577,12 @@ def _shell_assemble(L, R, ref, colors, nthreads, s_prev, a, visc, pos, f6, data,
         _assemble_chunk(order, 0, ne, XL, DL, TL, XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data,
                         want_tangent, same, We, Ne)
     else:
-        for c in range(ptr.shape[0] - 1):
-            lo = ptr[c]
-            m = ptr[c + 1] - lo
+        for c in range(cptr.shape[0] - 1):
+            r0 = cptr[c]
+            m = cptr[c + 1] - r0
             for t in prange(nthreads):
-                _assemble_chunk(order, lo + t * m // nthreads, lo + (t + 1) * m // nthreads, XL, DL, TL, XR, DR,
-                                TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data, want_tangent, same, We, Ne)
+                _assemble_chunk(order, bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads], XL, DL, TL,
+                                XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data, want_tangent, same, We, Ne)
     Wtot = 0.0
     for e in range(ne):
         Wtot += We[e]
@@ -629,9 +629,9 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     want_tangent : bool
     same : bool, True when L and R are the same arrays and a == 1 (statics): the strains
         are computed once and the symmetric material product is used
-    colors : (ptr, order) the element colouring of :func:`tire_core.coloring.greedy_colors`
-        of conn (the model's :attr:`~tire_core.model.ShellModel.colors`); None: computed
-        here.  The elements are evaluated colour by colour on
+    colors : (cptr, bptr, order) a colouring of conn,
+        :func:`tire_core.coloring.greedy_colors` (the model's
+        :attr:`~tire_core.model.ShellModel.colors`); None: computed here.  The elements are evaluated colour by colour on
         :func:`tire_core.coloring.threads` threads, and the result is the same bit for
         bit on any number of them.
 
@@ -640,7 +640,7 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     W : float, strain energy at q_R
     """
     if colors is None:
-        colors = greedy_colors(ref[0])
+        colors = greedy_colors(ref[0], RUN)
     return _shell_assemble(L, R, ref, colors, threads(), s_prev, a, visc, pos, f6, data, noise, want_tangent,
                            same)
 

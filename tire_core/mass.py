@@ -84,13 +84,13 @@ def _mass_tangent(conn, me_phi, me_d, c, TL, TR, pos, data, colors, nthreads):
     """Add ``c P_L^T M P_R`` element by element: the nodal block of M is
     ``diag(M_phi,IJ I3, M_d,IJ I3)``; the elements colour by colour (``colors``,
     :func:`tire_core.coloring.greedy_colors`), each colour split among ``nthreads``."""
-    ptr, order = colors
+    cptr, bptr, order = colors
     if nthreads == 1:
         _mass_chunk(order, 0, conn.shape[0], conn, me_phi, me_d, c, TL, TR, pos, data)
         return
-    for k in range(ptr.shape[0] - 1):
-        lo = ptr[k]
-        m = ptr[k + 1] - lo
+    for k in range(cptr.shape[0] - 1):
+        r0 = cptr[k]
+        m = cptr[k + 1] - r0
         for t in prange(nthreads):
-            _mass_chunk(order, lo + t * m // nthreads, lo + (t + 1) * m // nthreads, conn, me_phi, me_d, c, TL, TR,
-                        pos, data)
+            _mass_chunk(order, bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads], conn, me_phi, me_d,
+                        c, TL, TR, pos, data)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coloring import greedy_colors
+from .coloring import RUN, greedy_colors
 from .director import averaged_normals, nodal_bases
 from .element import reference_data
 from .errors import ModelError
@@ -163,10 +163,11 @@ class ShellModel:
 
     @property
     def colors(self):
-        """The colouring of the elements for the parallel assembly, (ptr, order) of
-        :func:`tire_core.coloring.greedy_colors`, computed at the first use."""
+        """The colouring of the elements for the parallel assembly, (cptr, bptr, order)
+        of :func:`tire_core.coloring.greedy_colors` in runs of
+        :data:`tire_core.coloring.RUN`, computed at the first use."""
         if getattr(self, "_colors", None) is None:
-            self._colors = greedy_colors(self.conn)
+            self._colors = greedy_colors(self.conn, RUN)
         return self._colors
 
     @property
