@@ -31,6 +31,11 @@ DEFAULT_MESH = (COSIM_MESH.n_around, COSIM_MESH.n_across)
 #: contact points per element edge (:class:`tire_core.settings.ContactSettings`)
 DEFAULT_CONTACT_POINTS = ContactSettings().points_per_edge
 DEFAULT_FMU = Path("dist") / "ShellTire.fmu"
+#: the mesh (around, across) and contact points per edge from which the cleat's Fx is
+#: taken as converged: the reference of bench/bench_fmu_cleat.py.  Its table in the README
+#: ("Accuracy and cost") gives each coarser setting's Fx error against it; a plot from a
+#: coarser setting says so
+FX_CONVERGED = (256, 24, 4)
 
 
 @dataclass
@@ -111,6 +116,7 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
             bar.close()
         tire.close()
     summary = summarize(name, rec, master, vehicle, t_init)
+    summary["Fx caveat"] = fx_caveat(params)
     result = ScenarioResult(name, rec, summary)
     if out is not None:
         out = Path(out)
@@ -119,7 +125,8 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
         (out / f"{name}_summary.json").write_text(json.dumps(summary, indent=2))
         result.files.append(out / f"{name}_summary.json")
         if plot:
-            result.files.append(plot_record(rec, out / f"{name}.png", title=summary["title"]))
+            result.files.append(plot_record(rec, out / f"{name}.png", title=summary["title"],
+                                            caveat=summary["Fx caveat"]))
     return result
 
 
@@ -153,7 +160,18 @@ def print_summary(s):
         print(f"  {k:<{w}}  {v}")
 
 
-def plot_record(rec, path, title=""):
+def fx_caveat(params):
+    """The caveat of a plot whose Fx is not converged, from the FMU parameters of the run
+    (empty if the mesh and the contact points are at least :data:`FX_CONVERGED`)."""
+    na, nc = params.get("mesh.n_around", DEFAULT_MESH[0]), params.get("mesh.n_across", DEFAULT_MESH[1])
+    pts = params.get("contact.points_per_edge", DEFAULT_CONTACT_POINTS)
+    if na >= FX_CONVERGED[0] and nc >= FX_CONVERGED[1] and pts >= FX_CONVERGED[2]:
+        return ""
+    return (f"Fx is not converged on {na} x {nc} with {pts} contact points per edge (converged from "
+            f"{FX_CONVERGED[0]} x {FX_CONVERGED[1]}): see the README, 'Accuracy and cost'")
+
+
+def plot_record(rec, path, title="", caveat=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -163,6 +181,9 @@ def plot_record(rec, path, title=""):
     ax[0].set_ylabel("Fz [kN]")
     ax[1].plot(t, rec.array("Fx [N]") / 1e3, color="C1", label="Fx")
     ax[1].set_ylabel("Fx [kN]")
+    if caveat:
+        ax[1].text(0.01, 0.97, caveat, transform=ax[1].transAxes, va="top", fontsize=7, color="C3",
+                   bbox=dict(facecolor="white", alpha=0.8, edgecolor="C3"))
     ax[2].plot(t, rec.array("a_s [m/s^2]"), label="sprung")
     ax[2].plot(t, rec.array("a_u [m/s^2]"), label="unsprung")
     ax[2].set_ylabel("vertical acceleration [m/s²]")

@@ -184,9 +184,22 @@ def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):
     s = json.loads((tmp_path / "sine_20kmh_summary.json").read_text())
     assert s["steps"] == len(csv) - 2 and s["real-time factor"] > 0
     assert (tmp_path / "sine_20kmh.png").stat().st_size > 10_000
+    # a 24 x 6 mesh is far from the mesh on which the cleat's Fx converges: the summary
+    # (and the plot) say so
+    assert "Fx is not converged on 24 x 6" in s["Fx caveat"]
     assert "peak Fz" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["drop", "--mesh", "3x1", "--fmu", str(fmu_file)])
+
+
+def test_the_fx_caveat_names_a_coarse_setting_and_not_the_converged_one():
+    """The plots of a setting coarser than the Fx reference of bench/bench_fmu_cleat.py
+    (mesh or contact points) carry a caveat; the reference setting none."""
+    na, nc, pts = sc.FX_CONVERGED
+    assert "Fx is not converged on 48 x 10 with 4 contact points" in sc.fx_caveat({})     # the defaults
+    assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc}) == ""
+    assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc, "contact.points_per_edge": 2}) != ""
+    assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc - 1}) != ""
 
 
 def test_random_road_scenario_drives_the_fmu_over_its_profile(fmu_file, tmp_path):
