@@ -178,15 +178,28 @@ def _gradients(kin, B):
 def _stresses(s, Dwe, S):
     """Stress resultants S (NF,) from strains s (NF,) with Dwe (N_GP, 8, 8); returns energy.
 
-    Dwe couples no membrane (strains 0-2), bending (3-5) and shear (6-7) strains, as
-    :func:`reference_data` builds it, so only its diagonal blocks are read (the skipped
-    products would be exact zeros)."""
+    Dwe couples no membrane (strains 0-2) or bending (3-5) strain with the shear (6-7),
+    as :func:`reference_data` builds it, and membrane with bending only in an element
+    with a laminated section (its B matrix in the blocks 0:3 x 3:6 and 3:6 x 0:3).  So
+    the diagonal blocks are read, and the coupling blocks only if the element has them:
+    the convected coupling block of each Gauss point is ``w T^T B T`` with T invertible,
+    so it is zero at all of them when it is zero at the first (the skipped products
+    would be exact zeros; reading them anyway cost 3-10 % of a force-only assembly in
+    bench/bench_assembly.py).
+    """
+    coupled = False
+    for i in range(3):
+        for j in range(3, 6):
+            if Dwe[0, i, j] != 0.0:
+                coupled = True
+    cm = 6 if coupled else 3        # end of the columns of a membrane row
+    cb = 0 if coupled else 3        # start of the columns of a bending row
     W = 0.0
     for g in range(N_GP):
         o = N_STRAIN * g
         for i in range(N_STRAIN):
-            lo = 0 if i < 3 else (3 if i < 6 else 6)
-            hi = 3 if i < 3 else (6 if i < 6 else 8)
+            lo = 0 if i < 3 else (cb if i < 6 else 6)
+            hi = cm if i < 3 else (6 if i < 6 else 8)
             acc = 0.0
             for j in range(lo, hi):
                 acc += Dwe[g, i, j] * s[o + j]
@@ -645,7 +658,7 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
                            same)
 
 
-def reference_data(X0, D0, conn, thickness, Q, Gs, angle):
+def reference_data(X0, D0, conn, thickness, Q, Gs, angle, laminate=None):
     """Per-element reference strains and weighted section stiffness.
 
     Parameters
@@ -656,6 +669,12 @@ def reference_data(X0, D0, conn, thickness, Q, Gs, angle):
     Q : (ne, 3, 3) plane-stress stiffness in the material frame [Pa]
     Gs : (ne, 2) transverse shear stiffness (G13, G23) times the correction factor [Pa]
     angle : (ne,) fibre angle aleph [rad]
+    laminate : None, or (idx, A, B, D, H): the elements idx (m,) have a laminated section
+        (:mod:`tire_core.laminate`) with A, B, D (m, 3, 3) and the shear stiffness H
+        (m, 2, 2) in the material frame; their Q, Gs and thickness are not used.  Their
+        Dw holds A in the membrane block, B in the membrane-bending blocks (0:3 x 3:6
+        and its transpose), D in the bending block and H in the shear block, each
+        carried to the convected basis by :func:`~tire_core.material.convected_section`
 
     Returns
     -------
@@ -664,7 +683,7 @@ def reference_data(X0, D0, conn, thickness, Q, Gs, angle):
          Gauss weight and the reference area element sqrt(det A)
     dA : (ne, N_GP) reference area per Gauss point (weight included) [m^2]
     """
-    from .material import convected_stiffness, fibre_frame
+    from .material import convected_section, convected_stiffness, fibre_frame
 
     zeros = np.zeros(NF)
     s0 = element_strains(X0, D0, conn, np.broadcast_to(zeros, (conn.shape[0], NF)).copy())
@@ -686,4 +705,14 @@ def reference_data(X0, D0, conn, thickness, Q, Gs, angle):
         Dw[:, g, 0:3, 0:3] = w * h[:, None, None] * Dm
         Dw[:, g, 3:6, 3:6] = w * (h ** 3 / 12.0)[:, None, None] * Dm
         Dw[:, g, 6:8, 6:8] = w * h[:, None, None] * Ds
+        if laminate is not None:
+            idx, LA, LB, LD, LH = laminate
+            Ac, Bc, Dc, Hc = convected_section(LA, LB, LD, LH, Bm[idx])
+            wl = w[idx]
+            Dw[idx, g] = 0.0
+            Dw[idx, g, 0:3, 0:3] = wl * Ac
+            Dw[idx, g, 0:3, 3:6] = wl * Bc
+            Dw[idx, g, 3:6, 0:3] = wl * np.swapaxes(Bc, -1, -2)
+            Dw[idx, g, 3:6, 3:6] = wl * Dc
+            Dw[idx, g, 6:8, 6:8] = wl * Hc
     return s0, Dw, dA

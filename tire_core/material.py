@@ -170,12 +170,45 @@ def convected_stiffness(Q, Gs, B):
     Ds : ndarray, shape (..., 2, 2)
         Transverse shear stiffness for ``[g_1, g_2]``.
     """
+    T = _strain_map(B)
+    Dm = np.einsum("...ki,...kl,...lj->...ij", T, Q, T)
+    Ds = np.einsum("...a,...ai,...aj->...ij", Gs, B, B)
+    return Dm, Ds
+
+
+def _strain_map(B):
+    """T (..., 3, 3) with local Voigt strains ``[e11, e22, 2 e12] = T [E11, E22, 2 E12]``."""
     b11, b12 = B[..., 0, 0], B[..., 0, 1]
     b21, b22 = B[..., 1, 0], B[..., 1, 1]
     T = np.empty(B.shape[:-2] + (3, 3))
     T[..., 0, :] = np.stack([b11 ** 2, b12 ** 2, b11 * b12], -1)
     T[..., 1, :] = np.stack([b21 ** 2, b22 ** 2, b21 * b22], -1)
     T[..., 2, :] = np.stack([2 * b11 * b21, 2 * b12 * b22, b11 * b22 + b12 * b21], -1)
-    Dm = np.einsum("...ki,...kl,...lj->...ij", T, Q, T)
-    Ds = np.einsum("...a,...ai,...aj->...ij", Gs, B, B)
-    return Dm, Ds
+    return T
+
+
+def convected_section(A, Bc, D, H, B):
+    """A laminate's section matrices in the convected basis (see :mod:`tire_core.laminate`).
+
+    The map ``Q -> T^T Q T`` of :func:`convected_stiffness` is linear in Q, and the
+    membrane and bending strains transform alike (both are Voigt ``[11, 22, 2 12]`` of
+    symmetric surface tensors), so A, B and D each go through it; the shear stiffness, a
+    full 2 x 2 for plies at an angle, goes to ``B^T H B``.
+
+    Parameters
+    ----------
+    A, Bc, D : ndarray, shape (..., 3, 3)
+        Membrane, coupling and bending stiffness in the material frame (N_1, N_2).
+    H : ndarray, shape (..., 2, 2)
+        Transverse shear stiffness in the material frame (correction factor included).
+    B : ndarray, shape (..., 2, 2)
+        The matrix of :func:`fibre_frame`.
+
+    Returns
+    -------
+    Ac, Bcc, Dc : ndarray, shape (..., 3, 3);  Hc : ndarray, shape (..., 2, 2)
+    """
+    T = _strain_map(B)
+    conv = lambda M: np.einsum("...ki,...kl,...lj->...ij", T, M, T)     # noqa: E731
+    Hc = np.einsum("...ai,...ab,...bj->...ij", B, H, B)
+    return conv(A), conv(Bc), conv(D), Hc

@@ -16,6 +16,7 @@ from .coloring import RUN, greedy_colors
 from .director import averaged_normals, nodal_bases
 from .element import reference_data
 from .errors import ModelError
+from .laminate import Laminate
 from .material import Orthotropic
 
 
@@ -56,8 +57,11 @@ class ShellModel:
         Reference mid-surface node coordinates [m].
     elements : array_like of int, shape (ne, 4)
         Quad connectivity, counter-clockwise seen from the side the normal points to.
-    sections : Section or sequence of Section
-        One section for all elements, or a list indexed by ``section_index``.
+    sections : Section, Laminate or a sequence of them
+        One section for all elements, or a list indexed by ``section_index``.  A
+        :class:`~tire_core.laminate.Laminate` (layers through the thickness) gives its
+        own membrane, coupling, bending and shear stiffness (A, B, D, H); its layer
+        angles are measured from the element's N_1, that is, on top of ``fibre_angle``.
     section_index : array_like of int, shape (ne,), optional
         Section of each element (default 0).
     fibre_angle : float or array_like, shape (ne,)
@@ -87,11 +91,11 @@ class ShellModel:
         for e in np.flatnonzero([len(set(r)) < 4 for r in conn[: min(len(conn), 10 ** 6)]])[:1]:
             raise ModelError(f"element {e} repeats a node: {conn[e].tolist()}")
         ne = conn.shape[0]
-        if isinstance(sections, Section):
+        if isinstance(sections, (Section, Laminate)):
             sections = [sections]
         sections = list(sections)
-        if not sections or not all(isinstance(s, Section) for s in sections):
-            raise ModelError("sections must be a Section or a non-empty list of Section")
+        if not sections or not all(isinstance(s, (Section, Laminate)) for s in sections):
+            raise ModelError("sections must be a Section or Laminate, or a non-empty list of them")
         sidx = np.zeros(ne, np.int64) if section_index is None else np.asarray(section_index, np.int64)
         if sidx.shape != (ne,) or sidx.min() < 0 or sidx.max() >= len(sections):
             raise ModelError(f"section_index must have shape ({ne},) with values in 0..{len(sections) - 1}")
@@ -122,21 +126,43 @@ class ShellModel:
         self.X0, self.D0, self.conn = X0, D0, conn
         self.sections, self.section_index, self.fibre_angle = sections, sidx, angle
         self.thickness = np.array([sections[i].thickness for i in sidx])
-        Qs, Gss = [], []
+        Qs, Gss, abd = [], [], []
         for s in sections:
+            if isinstance(s, Laminate):
+                Qs.append(np.zeros((3, 3)))         # not used: reference_data takes its A, B, D, H
+                Gss.append(np.zeros(2))
+                abd.append(s.abd())
+                continue
             Q, Gs = s.material.plane_stress()
             Qs.append(Q)
             Gss.append(s.shear_factor * Gs)
+            abd.append(None)
         Q = np.array(Qs)[sidx]
         Gs = np.array(Gss)[sidx]
-        self.density = np.array([sections[i].material.density for i in sidx])
-        self.s0, self.Dw, self.dA = reference_data(X0, D0, conn, self.thickness, Q, Gs, angle)
+        self.density = np.array([sections[i].density if isinstance(sections[i], Laminate)
+                                 else sections[i].material.density for i in sidx])
+        self._laminate = self._laminate_data(abd, sidx)
+        self.s0, self.Dw, self.dA = reference_data(X0, D0, conn, self.thickness, Q, Gs, angle, self._laminate)
         if np.any(self.dA <= 0.0):
             bad = np.flatnonzero((self.dA <= 0.0).any(1))
             raise ModelError(f"elements {bad[:10].tolist()} have a non-positive area at a Gauss point (distorted)")
         self.T0 = nodal_bases(D0)
         self._Q, self._Gs = Q, Gs
         self._colors = None
+
+    @staticmethod
+    def _laminate_data(abd, sidx):
+        """(idx, A, B, D, H) of the elements with a Laminate section, or None if there are none."""
+        lam = [k for k, v in enumerate(abd) if v is not None]
+        if not lam:
+            return None
+        idx = np.flatnonzero(np.isin(sidx, lam))
+        return (idx,) + tuple(np.array([abd[k][i] for k in sidx[idx]]) for i in range(4))
+
+    @property
+    def coupled(self):
+        """True when some section couples membrane and bending (a laminate with B != 0)."""
+        return self._laminate is not None and bool(np.any(self._laminate[2] != 0.0))
 
     def project_directors(self, nodes, normal):
         """Turn the reference directors of nodes into the plane with the given normal.
@@ -157,7 +183,7 @@ class ShellModel:
         D0[idx] = d / nrm[:, None]
         self.D0 = D0
         self.s0, self.Dw, self.dA = reference_data(self.X0, D0, self.conn, self.thickness, self._Q, self._Gs,
-                                                   self.fibre_angle)
+                                                   self.fibre_angle, self._laminate)
         self.T0 = nodal_bases(D0)
         return self
 
