@@ -269,3 +269,84 @@ def test_midpoint_rule_conserves_energy_with_a_coupled_section():
     assert len(E) == 200
     assert np.abs(E / E0 - 1).max() < 1e-9, f"energy drift {np.abs(E / E0 - 1).max():.2e}"
     assert max(W) > 1e-2 * E0
+
+
+# -- layered regions in the tire definition ---------------------------------------------------
+
+LAYERED = "225_45R17_layered.toml"
+
+
+def _layered_data():
+    import tomllib
+    from importlib import resources
+    return tomllib.loads(resources.files("tire_core.data").joinpath(LAYERED).read_text())
+
+
+def test_layered_example_tire_builds_with_coupled_sections():
+    """The example definition: every region a Laminate; the belt regions (+-22 deg steel,
+    90 deg polyester, rubber: unsymmetric) couple membrane and bending, their +-22 pair is
+    balanced (A16 = A26 = 0); the mass is sum rho_k t_k over the area."""
+    from importlib import resources
+    from tire_core.tire import build_tire, load_definition
+    d = load_definition(resources.files("tire_core.data").joinpath(LAYERED))
+    assert all(isinstance(r.section, Laminate) for r in d.regions)
+    tread = next(r.section for r in d.regions if r.name == "tread")
+    A, B, D, H = tread.abd()
+    assert np.isclose(tread.thickness, 0.014) and abs(tread.top + tread.bottom) < 1e-12
+    assert np.abs(B).max() > 1e-3 * np.abs(A).max() * tread.thickness
+    assert abs(A[0, 2]) < 1e-12 * A[0, 0] and abs(A[1, 2]) < 1e-12 * A[0, 0]
+    # the shoulder gives no z (stacked from the cavity out): the same plies at the same depths
+    sh = next(r.section for r in d.regions if r.name == "shoulder_left")
+    assert [round(l.z, 12) for l in sh.layers[:4]] == [-0.005, -0.004, -0.003, -0.002]
+    tire = build_tire(d, n_around=16, n_across=6)
+    m = tire.model
+    assert m.coupled
+    areal = np.array([d.regions[k].section.areal_density for k in tire.region])
+    assert np.isclose(tire.mass(), float((areal * m.dA.sum(axis=1)).sum()), rtol=1e-12)
+    assert 8.0 < tire.mass() < 14.0
+
+
+def test_bundled_smeared_tire_has_no_coupling_blocks():
+    """The bundled Table 1 tire stays smeared: Dw has exact zeros off the diagonal blocks."""
+    from tire_core.tire import build_tire
+    m = build_tire(n_around=16, n_across=6).model
+    assert not m.coupled
+    assert not np.any(m.Dw[:, :, 0:3, 3:8]) and not np.any(m.Dw[:, :, 3:6, 0:3]) and not np.any(m.Dw[:, :, 6:8, 0:6])
+
+
+def test_stacked_and_positioned_layers_give_the_same_section():
+    from tire_core.tire import parse_definition
+    data = _layered_data()
+    tread = next(r for r in data["regions"] if r["name"] == "tread")
+    ref = parse_definition(data).regions[2].section.abd()
+    for layer in tread["layers"]:
+        del layer["z"]
+    stacked = parse_definition(data).regions[2].section.abd()
+    for a, b in zip(ref, stacked):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(a).max())
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda r, d: r.update(material="tread_rubber"), "either 'layers' or"),
+    (lambda r, d: r["layers"][1].update(ply="kevlar"), "ply = 'kevlar' is not defined"),
+    (lambda r, d: r["layers"][0].update(material="steel_belt"), "material = 'steel_belt' is not defined"),
+    (lambda r, d: r["layers"][1].update(material="liner"), "exactly one of 'ply'"),
+    (lambda r, d: r["layers"][1].update(angle="22"), "angle = '22' must be a finite number"),
+    (lambda r, d: r["layers"][1].update(thickness=-0.001), "thickness = -0.001 must be > 0"),
+    (lambda r, d: r["layers"][1].update(spin=1.0), "unknown keys \\['spin'\\]"),
+    (lambda r, d: r["layers"][1].update(thickness=0.0005), "less than the cord diameter"),
+    (lambda r, d: [l.update(z=l["z"] + 0.001) for l in r["layers"]], "must be centred"),
+    (lambda r, d: r["layers"][1].update(z=-0.006), "overlap"),
+    (lambda r, d: r["layers"][1].pop("z"), "in every layer or in none"),
+    (lambda r, d: r.update(layers=[]), "non-empty array"),
+    (lambda r, d: d["plies"]["steel_belt"].update(spacing=0.5e-3), "plies.steel_belt.*spacing"),
+    (lambda r, d: d["plies"]["steel_belt"].pop("diameter"), "plies.steel_belt.*missing key 'diameter'"),
+    (lambda r, d: d["materials"]["liner"].update(nu=0.5), "materials.liner.*nu = 0.5"),
+])
+def test_bad_layered_regions_name_the_value_and_what_is_valid(edit, message):
+    from tire_core.tire import parse_definition
+    data = _layered_data()
+    tread = next(r for r in data["regions"] if r["name"] == "tread")
+    edit(tread, data)
+    with pytest.raises(ModelError, match=message):
+        parse_definition(data, "layered.toml")

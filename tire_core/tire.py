@@ -2,8 +2,11 @@
 
 A tire definition (TOML, see ``tire_core/data/225_45R17.toml``) gives the mid-surface
 cross-section from bead to bead in normalised coordinates, its regions with thickness,
-material and fibre angle, and the materials (paper Table 1).  :func:`build_tire`
-revolves the cross-section about the spin axis into a quad mesh:
+material and fibre angle, and the materials (paper Table 1).  A region may instead be
+a construction, ``layers = [...]`` of cord-rubber plies (``[plies.NAME]``) and
+materials through the thickness (:mod:`tire_core.laminate`; example
+``tire_core/data/225_45R17_layered.toml``).  :func:`build_tire` revolves the
+cross-section about the spin axis into a quad mesh:
 
 * rim frame = global frame at the start: spin axis +Y, X forward, Z up (ISO 8855); a
   node at angle theta about +Y and radius r sits at ``(r sin theta, y, r cos theta)``;
@@ -22,14 +25,21 @@ from importlib import resources
 import numpy as np
 
 from .errors import ModelError
-from .material import Orthotropic
+from .laminate import SHEAR_FACTOR, CordRubber, Laminate, Layer
+from .material import Isotropic, Orthotropic
 from .model import Section, ShellModel
 from .settings import TIRE_CORE_MESH
 
 DEFAULT_TIRE = "225_45R17.toml"
 _SIZE = re.compile(r"^\s*(\d{3})\s*/\s*(\d{2,3})\s*Z?R\s*(\d{2}(?:\.\d)?)\s*$", re.IGNORECASE)
 _MAT_KEYS = ("E1", "E2", "E3", "nu12", "nu13", "nu23", "G12", "G13", "G23", "density")
-_REGION_KEYS = ("name", "kind", "material", "thickness", "points")
+_ISO_KEYS = ("E", "nu", "density")
+_PLY_KEYS = ("cord_E", "cord_nu", "cord_density", "rubber_E", "rubber_nu", "rubber_density", "diameter", "spacing")
+_REGION_KEYS = ("name", "kind", "points")
+_SMEARED_KEYS = ("material", "thickness")
+_LAYER_KEYS = ("material", "ply", "angle", "thickness", "z")
+#: a layered stack must be centred on the profile's mid-surface to this tolerance [m]
+_CENTRE_TOL = 1e-6
 KINDS = ("tread", "shoulder", "sidewall")
 
 
@@ -72,7 +82,7 @@ class TireSize:
 class Region:
     name: str
     kind: str
-    section: Section
+    section: object         # Section (smeared) or Laminate (layers, tire_core.laminate)
     fibre_angle: float      # [rad]
     points: np.ndarray      # (k, 2) normalised (eta, zeta)
 
@@ -124,16 +134,20 @@ def parse_definition(data, source="", size=None):
         where = f"{source} [materials.{mname}]"
         if not isinstance(m, dict):
             raise ModelError(f"{where}: must be a table")
-        unknown = set(m) - set(_MAT_KEYS)
+        iso = "E" in m or "nu" in m
+        keys = _ISO_KEYS if iso else _MAT_KEYS
+        unknown = set(m) - set(keys)
         if unknown:
-            raise ModelError(f"{where}: unknown keys {sorted(unknown)}; expected {list(_MAT_KEYS)}")
-        vals = {k: float(_need(m, k, where)) for k in _MAT_KEYS}
+            raise ModelError(f"{where}: unknown keys {sorted(unknown)}; expected {list(_MAT_KEYS)} "
+                             f"(orthotropic) or {list(_ISO_KEYS)} (isotropic)")
+        vals = {k: float(_need(m, k, where)) for k in keys}
         try:
-            materials[mname] = Orthotropic(**vals)
+            materials[mname] = Isotropic(**vals) if iso else Orthotropic(**vals)
         except ModelError:
             raise
         except ValueError as exc:
             raise ModelError(f"{where}: {exc}") from None
+    plies = _parse_plies(data.get("plies", {}), source)
     regs = data.get("regions")
     if not isinstance(regs, list) or not regs:
         raise ModelError(f"{source}: missing array of tables [[regions]]")
@@ -147,22 +161,117 @@ def parse_definition(data, source="", size=None):
                 raise ModelError(f"{where}: missing key '{key}'")
         if r["kind"] not in KINDS:
             raise ModelError(f"{where}: kind = {r['kind']!r} is not one of {list(KINDS)}")
-        if r["material"] not in materials:
-            raise ModelError(f"{where}: material = {r['material']!r} is not defined; have {sorted(materials)}")
+        if "layers" in r:
+            both = [k for k in _SMEARED_KEYS if k in r]
+            if both:
+                raise ModelError(f"{where}: give either 'layers' or {list(_SMEARED_KEYS)}, not both "
+                                 f"(found {both}; a layered region's thickness is that of its layers)")
+        else:
+            for key in _SMEARED_KEYS:
+                if key not in r:
+                    raise ModelError(f"{where}: missing key '{key}' (or give 'layers')")
+            if r["material"] not in materials:
+                raise ModelError(f"{where}: material = {r['material']!r} is not defined; have {sorted(materials)}")
         pts = np.asarray(r["points"], float) if isinstance(r["points"], list) else None
         if pts is None or pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
             raise ModelError(f"{where}: points must be a list of at least two [eta, zeta] pairs")
         if regions and not np.allclose(pts[0], regions[-1].points[-1]):
             raise ModelError(f"{where}: the first point {pts[0].tolist()} must repeat the last point "
                              f"{regions[-1].points[-1].tolist()} of region '{regions[-1].name}'")
+        ang = float(r.get("fibre_angle", 0.0))
+        if "layers" in r:
+            sec = _parse_layers(r, materials, plies, where)
+            regions.append(Region(str(r["name"]), r["kind"], sec, np.deg2rad(ang), pts))
+            continue
         thick = _need(r, "thickness", where)
         try:
             sec = Section(float(thick), materials[r["material"]], float(r.get("shear_factor", 5.0 / 6.0)))
         except ModelError as exc:
             raise ModelError(f"{where}: {exc}") from None
-        ang = float(r.get("fibre_angle", 0.0))
         regions.append(Region(str(r["name"]), r["kind"], sec, np.deg2rad(ang), pts))
     return TireDefinition(str(tire.get("name", tsize)), tsize, regions, source)
+
+
+def _parse_plies(plies, source):
+    """The ``[plies.NAME]`` tables: cord-rubber ply materials (:class:`~tire_core.laminate.CordRubber`)."""
+    if not isinstance(plies, dict):
+        raise ModelError(f"{source}: 'plies' must be a table of [plies.NAME] tables")
+    out = {}
+    for pname, p in plies.items():
+        where = f"{source} [plies.{pname}]"
+        if not isinstance(p, dict):
+            raise ModelError(f"{where}: must be a table")
+        unknown = set(p) - set(_PLY_KEYS)
+        if unknown:
+            raise ModelError(f"{where}: unknown keys {sorted(unknown)}; expected {list(_PLY_KEYS)}")
+        vals = {k: float(_need(p, k, where)) for k in _PLY_KEYS}
+        try:
+            out[pname] = CordRubber(**vals)
+        except ValueError as exc:
+            raise ModelError(f"{where}: {exc}") from None
+    return out
+
+
+def _parse_layers(r, materials, plies, where):
+    """The :class:`~tire_core.laminate.Laminate` of a region's ``layers``.
+
+    Each layer is a table with ``ply = NAME`` (from [plies]) or ``material = NAME`` (from
+    [materials]), ``thickness`` [m], ``angle`` [deg, default 0, from the region's N_1:
+    0 circumferential, 90 meridional] and ``z`` [m], the position of its mid-plane
+    outwards from the profile's mid-surface.  Without ``z`` in every layer, the layers are
+    stacked in the order given from the inside (the cavity) out, centred.  The stack must
+    be centred on the mid-surface (the outer surface of the contact is phi + h/2 d)."""
+    layers = r["layers"]
+    if not isinstance(layers, list) or not layers:
+        raise ModelError(f"{where}: 'layers' must be a non-empty array of tables "
+                         "{ ply = NAME or material = NAME, thickness = [m], angle = [deg], z = [m] }")
+    has_z = ["z" in l for l in layers if isinstance(l, dict)]
+    if any(has_z) and not all(has_z):
+        raise ModelError(f"{where}: give 'z' in every layer or in none (then they are stacked from the inside out)")
+    specs = []
+    for k, l in enumerate(layers):
+        lw = f"{where} layer {k + 1}"
+        if not isinstance(l, dict):
+            raise ModelError(f"{lw}: must be a table")
+        unknown = set(l) - set(_LAYER_KEYS)
+        if unknown:
+            raise ModelError(f"{lw}: unknown keys {sorted(unknown)}; expected {list(_LAYER_KEYS)}")
+        if ("ply" in l) == ("material" in l):
+            raise ModelError(f"{lw}: give exactly one of 'ply' (a [plies] name: {sorted(plies)}) "
+                             f"and 'material' (a [materials] name: {sorted(materials)})")
+        if "ply" in l:
+            mat = plies.get(l["ply"]) if isinstance(l["ply"], str) else None
+            if mat is None:
+                raise ModelError(f"{lw}: ply = {l['ply']!r} is not defined; have {sorted(plies)}")
+        else:
+            mat = materials.get(l["material"]) if isinstance(l["material"], str) else None
+            if mat is None:
+                raise ModelError(f"{lw}: material = {l['material']!r} is not defined; have {sorted(materials)}")
+        t = float(_need(l, "thickness", lw))
+        if not np.isfinite(t) or t <= 0.0:
+            raise ModelError(f"{lw}: thickness = {t!r} must be > 0 [m]")
+        ang = float(l["angle"]) if "angle" in l else 0.0
+        if "angle" in l and (isinstance(l["angle"], bool) or not isinstance(l["angle"], (int, float))
+                             or not np.isfinite(ang)):
+            raise ModelError(f"{lw}: angle = {l['angle']!r} must be a finite number [deg]")
+        z = float(_need(l, "z", lw)) if "z" in l else None
+        specs.append((mat, np.deg2rad(ang), t, z))
+    if not any(has_z):
+        total = sum(t for _, _, t, _ in specs)
+        bottom, placed = -0.5 * total, []
+        for mat, ang, t, _ in specs:
+            placed.append((mat, ang, t, bottom + 0.5 * t))
+            bottom += t
+        specs = placed
+    try:
+        lam = Laminate([Layer(*s) for s in specs], float(r.get("shear_factor", SHEAR_FACTOR)))
+    except ValueError as exc:
+        raise ModelError(f"{where}: {exc}") from None
+    if abs(lam.top + lam.bottom) > _CENTRE_TOL:
+        raise ModelError(f"{where}: the layers span z = [{lam.bottom:.6g}, {lam.top:.6g}] m; they must be centred "
+                         "on the profile's mid-surface (the outer surface is phi + h/2 d): shift every z by "
+                         f"{-0.5 * (lam.top + lam.bottom):.6g} m, or leave z out to stack them")
+    return lam
 
 
 def load_definition(path=None, size=None):
