@@ -285,10 +285,17 @@ def _add_point_tangent(data, pe, nodes, cpN, k, hh, T, TR, Kc, M):
 
 
 @njit(cache=True)
-def _contact_chunk(order, lo, hi, step, X, D, T, TR, Xa, Da, Xb, Db, conn, elems, hhalf, cpN, cpw, kind, prm, grid,
-                   par, law, pos, f6, data, want_tangent, est, cp_out, H0, H1):
-    """The contact elements ``order[lo:hi:step]`` of :func:`assemble_contact`; the
+def _contact_chunk(order, span, cfg, geom, road, par, pos, out, flags, est, cp_out, H):
+    """The contact elements ``order[lo:hi:step]``, span = (lo, hi, step), of
+    :func:`assemble_contact`, out = (f6, data), flags = (friction law, want_tangent); the
     statistics of element ie into est[ie] (7,), as the kernel's ``stats``."""
+    lo, hi, step = span
+    X, D, T, TR, Xa, Da, Xb, Db = cfg
+    conn, elems, hhalf, cpN, cpw = geom
+    kind, prm, grid = road
+    f6, data = out
+    law, want_tangent = flags
+    H0, H1 = H
     eps, mu = par[EPS], par[MU]
     keep = cp_out.shape[0] > 0
     chi, dchi, ft = np.empty(3), np.empty(3), np.empty(3)
@@ -347,14 +354,14 @@ def _contact_chunk(order, lo, hi, step, X, D, T, TR, Xa, Da, Xb, Db, conn, elems
 
 
 @njit(cache=True, parallel=True)
-def _assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, cp_out, H, colors, nthreads):
-    """:func:`assemble_contact`'s kernel."""
-    # (unpacked once: an array taken from a tuple is a new reference, whose count numba
-    # changes atomically, a cost in the loop over the points)
-    X, D, T, TR, Xa, Da, Xb, Db = cfg
-    conn, elems, hhalf, cpN, cpw = geom
-    kind, prm, grid = road
-    H0, H1 = H
+def _assemble_contact(cfg, geom, road, par, pos, out, want_tangent, stats, cp_out, H, split):
+    """:func:`assemble_contact`'s kernel; out = (f6, data), split = (colors, nthreads).
+    (The tuples are unpacked once per chunk: an array taken from a tuple is a new
+    reference, whose count numba changes atomically, a cost in the loop over the
+    points.)"""
+    elems = geom[1]
+    H1 = H[1]
+    colors, nthreads = split
     cptr, bptr, order = colors
     mu = par[MU]
     law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
@@ -364,14 +371,12 @@ def _assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, 
     nc = elems.shape[0]
     est = np.empty((nc, 7))
     if nthreads == 1:
-        _contact_chunk(order, 0, nc, 1, X, D, T, TR, Xa, Da, Xb, Db, conn, elems, hhalf, cpN, cpw, kind, prm, grid,
-                       par, law, pos, f6, data, want_tangent, est, cp_out, H0, H1)
+        _contact_chunk(order, (0, nc, 1), cfg, geom, road, par, pos, out, (law, want_tangent), est, cp_out, H)
     else:
         for c in range(cptr.shape[0] - 1):
             for t in prange(nthreads):
-                _contact_chunk(order, bptr[cptr[c]] + t, bptr[cptr[c + 1]], nthreads, X, D, T, TR, Xa, Da, Xb, Db,
-                               conn, elems, hhalf, cpN, cpw, kind, prm, grid, par, law, pos, f6, data, want_tangent,
-                               est, cp_out, H0, H1)
+                _contact_chunk(order, (bptr[cptr[c]] + t, bptr[cptr[c + 1]], nthreads), cfg, geom, road, par, pos,
+                               out, (law, want_tangent), est, cp_out, H)
     # the statistics added up in element order, whatever the thread count
     for ie in range(nc):
         stats[0] += est[ie, 0]
@@ -418,8 +423,8 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
         nthreads-th element of its colour: the elements in contact lie together, and
         contiguous runs would give them all to one thread.
     """
-    return _assemble_contact(cfg, geom, road, par, pos, f6, data, bool(want_tangent), stats, cp_out, H, colors,
-                             threads() if nthreads is None else int(nthreads))
+    return _assemble_contact(cfg, geom, road, par, pos, (f6, data), bool(want_tangent), stats, cp_out, H,
+                             (colors, threads() if nthreads is None else int(nthreads)))
 
 
 @dataclass(frozen=True)

@@ -394,11 +394,17 @@ def _midpoint_stresses(XL, DL, nodes, s, s_prev_e, w, Dwe, S, Xe, kinL):
 
 
 @njit(cache=True)
-def _force_chunk(order, lo, hi, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise, s_out,
-                 We, Ne):
-    """The elements ``order[lo:hi]`` of :func:`shell_force`: the force into f6, the
-    energy and the squared round-off size of each element into We[e], Ne[e] (when
-    wanted), its strains at q_R into s_out[e] (when s_out is not empty)."""
+def _force_chunk(order, span, L, R, ref, mid, f6, wants, s_out, We, Ne):
+    """The elements ``order[lo:hi]``, span = (lo, hi), of :func:`shell_force`: the force
+    into f6, the energy and the squared round-off size of each element into We[e], Ne[e]
+    (when wanted: wants = (want_energy, want_noise)), its strains at q_R into s_out[e]
+    (when s_out is not empty); mid = (s_prev, a, visc)."""
+    lo, hi = span
+    XL, DL = L
+    XR, DR = R
+    conn, s0, Dw = ref
+    s_prev, a, visc = mid
+    want_energy, want_noise = wants
     keep = s_out.shape[0] == conn.shape[0]
     Xe = np.empty((8, 3))
     s = np.empty(NF)
@@ -421,27 +427,27 @@ def _force_chunk(order, lo, hi, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f
 
 
 @njit(cache=True, parallel=True)
-def _shell_force(L, R, ref, colors, nthreads, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out):
-    """:func:`shell_force` on ``nthreads`` threads: colour by colour, the runs of each
-    colour split in nthreads parts (one thread: no parallel region at all); the energy
-    and the round-off size added up in element order afterwards."""
-    XL, DL = L
-    XR, DR = R
-    conn, s0, Dw = ref
+def _shell_force(L, R, ref, split, mid, f6, noise, wants, s_out):
+    """:func:`shell_force` on ``nthreads`` threads, split = (colors, nthreads): colour by
+    colour, the runs of each colour split in nthreads parts (one thread: no parallel
+    region at all); the energy and the round-off size added up in element order
+    afterwards.  mid = (s_prev, a, visc), wants = (want_energy, want_noise)."""
+    conn = ref[0]
+    colors, nthreads = split
     cptr, bptr, order = colors
+    want_energy, want_noise = wants
     ne = conn.shape[0]
     We = np.empty(ne if want_energy else 0)
     Ne = np.empty(ne if want_noise else 0)
     if nthreads == 1:
-        _force_chunk(order, 0, ne, XL, DL, XR, DR, conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise,
-                     s_out, We, Ne)
+        _force_chunk(order, (0, ne), L, R, ref, mid, f6, wants, s_out, We, Ne)
     else:
         for c in range(cptr.shape[0] - 1):
             r0 = cptr[c]
             m = cptr[c + 1] - r0
             for t in prange(nthreads):
-                _force_chunk(order, bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads], XL, DL, XR, DR,
-                             conn, s0, Dw, s_prev, a, visc, f6, want_energy, want_noise, s_out, We, Ne)
+                _force_chunk(order, (bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads]), L, R, ref, mid,
+                             f6, wants, s_out, We, Ne)
     Wtot = 0.0
     if want_energy:
         for e in range(ne):
@@ -473,7 +479,8 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     """
     if colors is None:
         colors = greedy_colors(ref[0], RUN)
-    return _shell_force(L, R, ref, colors, threads(), s_prev, a, visc, f6, noise, want_energy, want_noise, s_out)
+    return _shell_force(L, R, ref, (colors, threads()), (s_prev, a, visc), f6, noise,
+                        (bool(want_energy), bool(want_noise)), s_out)
 
 
 @njit(cache=True)
@@ -539,11 +546,18 @@ def _geometric_tangent(S, a, nodes, TL, TR, G, K):
 
 
 @njit(cache=True)
-def _assemble_chunk(order, lo, hi, XL, DL, TL, XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data,
-                    want_tangent, same, We, Ne):
-    """The elements ``order[lo:hi]`` of :func:`shell_assemble`: force into f6, tangent
-    into data, the energy and the squared round-off size of each element into We[e],
-    Ne[e]."""
+def _assemble_chunk(order, span, L, R, ref, mid, pos, out, wants, We, Ne):
+    """The elements ``order[lo:hi]``, span = (lo, hi), of :func:`shell_assemble`: force
+    into f6 and tangent into data, out = (f6, data), the energy and the squared round-off
+    size of each element into We[e], Ne[e]; mid = (s_prev, a, visc), wants =
+    (want_tangent, same)."""
+    lo, hi = span
+    XL, DL, TL = L
+    XR, DR, TR = R
+    conn, s0, Dw = ref
+    s_prev, a, visc = mid
+    f6, data = out
+    want_tangent, same = wants
     Xe = np.empty((8, 3))
     s = np.empty(NF)
     S = np.empty(NF)
@@ -577,25 +591,24 @@ def _assemble_chunk(order, lo, hi, XL, DL, TL, XR, DR, TR, conn, s0, Dw, s_prev,
 
 
 @njit(cache=True, parallel=True)
-def _shell_assemble(L, R, ref, colors, nthreads, s_prev, a, visc, pos, f6, data, noise, want_tangent, same):
-    """:func:`shell_assemble` on ``nthreads`` threads (as :func:`_shell_force`)."""
-    XL, DL, TL = L
-    XR, DR, TR = R
-    conn, s0, Dw = ref
+def _shell_assemble(L, R, ref, split, mid, pos, out, noise, wants):
+    """:func:`shell_assemble` on ``nthreads`` threads (as :func:`_shell_force`); out =
+    (f6, data), wants = (want_tangent, same)."""
+    conn = ref[0]
+    colors, nthreads = split
     cptr, bptr, order = colors
     ne = conn.shape[0]
     We = np.empty(ne)
     Ne = np.empty(ne)
     if nthreads == 1:
-        _assemble_chunk(order, 0, ne, XL, DL, TL, XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data,
-                        want_tangent, same, We, Ne)
+        _assemble_chunk(order, (0, ne), L, R, ref, mid, pos, out, wants, We, Ne)
     else:
         for c in range(cptr.shape[0] - 1):
             r0 = cptr[c]
             m = cptr[c + 1] - r0
             for t in prange(nthreads):
-                _assemble_chunk(order, bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads], XL, DL, TL,
-                                XR, DR, TR, conn, s0, Dw, s_prev, a, visc, pos, f6, data, want_tangent, same, We, Ne)
+                _assemble_chunk(order, (bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads]), L, R, ref,
+                                mid, pos, out, wants, We, Ne)
     Wtot = 0.0
     for e in range(ne):
         Wtot += We[e]
@@ -654,8 +667,8 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     """
     if colors is None:
         colors = greedy_colors(ref[0], RUN)
-    return _shell_assemble(L, R, ref, colors, threads(), s_prev, a, visc, pos, f6, data, noise, want_tangent,
-                           same)
+    return _shell_assemble(L, R, ref, (colors, threads()), (s_prev, a, visc), pos, (f6, data), noise,
+                           (bool(want_tangent), bool(same)))
 
 
 def reference_data(X0, D0, conn, thickness, Q, Gs, angle, laminate=None):
