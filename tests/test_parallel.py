@@ -1,6 +1,8 @@
 """The parallel assembly (tire_core/coloring.py): the colouring is valid, and the shell,
 contact and mass kernels give the same force, tangent, energy and statistics bit for bit
 on 1, 2 and 3 threads (a step must repeat exactly for the FMU's state rollback)."""
+import os
+
 import numba
 import numpy as np
 import pytest
@@ -10,7 +12,6 @@ from tire_core import Isotropic, ModelError, Section, ShellModel
 from tire_core import coloring
 from tire_core.assembly import DofMap, internal
 from tire_core.coloring import RUN, check_colors, greedy_colors, set_threads
-from tire_core.constraints import Constraints
 from tire_core.contact import Contact
 from tire_core.dynamics import DynamicState, MidpointIntegrator
 from tire_core.element import element_strains, shell_assemble, shell_force
@@ -187,6 +188,14 @@ def test_a_dynamic_step_with_contact_is_the_same_on_any_thread_count():
 
 
 def test_the_thread_count_is_checked_and_capped(monkeypatch):
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)      # (restored after the test)
+    set_threads(1)
+    assert "OMP_WAIT_POLICY" not in os.environ
+    set_threads(2)          # more than one thread: OpenMP's threads sleep between loops
+    assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    set_threads(2)          # a policy the user set is kept
+    assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"
     with pytest.raises(ModelError):
         set_threads(0)
     with pytest.raises(ModelError):

@@ -27,8 +27,9 @@ contact, which the threads must share.
 
 Threads: ``SHELLTIRE_THREADS`` (read once, at the first kernel call), or
 :func:`set_threads`; default 1, and one thread runs the kernels without starting a
-parallel region.  The count is capped at numba's ``NUMBA_NUM_THREADS`` (default: the
-cores).  See the README's performance notes for when 2 pay.
+parallel region or a thread.  The count is capped at numba's ``NUMBA_NUM_THREADS``
+(default: the cores).  More than one sets ``OMP_WAIT_POLICY=PASSIVE`` unless it is set
+(see :func:`_cap`).  See the README's performance notes for when 2 pay.
 """
 import os
 
@@ -114,6 +115,12 @@ def _cap(n):
     if n == 1:
         return 1
     from numba import config
+    # numba's OpenMP layer (GNU libgomp) reads this when numba first loads it, at the
+    # first parallel kernel: its threads then sleep between parallel loops instead of
+    # spinning.  Spinning, a thread held up by another process stalls the whole loop: on
+    # this 2-core machine with other jobs running, the cleat run was 4x slower on 2
+    # threads than on 1, and about as fast as on 1 with the passive policy.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     return max(1, min(int(n), int(config.NUMBA_NUM_THREADS)))
 
 
