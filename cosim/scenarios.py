@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tire_core.settings import COSIM_MESH, ContactSettings
+from tire_core.settings import COSIM_MESH, COSIM_SETTINGS
 
 from .master import Master
 from .roads import ISO8608_GD, iso8608_profile, write_profile
@@ -28,14 +28,14 @@ from .vehicle import QuarterCar
 #: default tire mesh of the scenarios, the FMU's: 48 elements around, 10 across
 #: (:data:`tire_core.settings.COSIM_MESH`, which says why)
 DEFAULT_MESH = (COSIM_MESH.n_around, COSIM_MESH.n_across)
-#: contact points per element edge (:class:`tire_core.settings.ContactSettings`)
-DEFAULT_CONTACT_POINTS = ContactSettings().points_per_edge
+#: contact points per element edge, the FMU's (:data:`tire_core.settings.COSIM_SETTINGS`)
+DEFAULT_CONTACT_POINTS = COSIM_SETTINGS.contact.points_per_edge
 DEFAULT_FMU = Path("dist") / "ShellTire.fmu"
-#: the mesh (around, across) and contact points per edge from which the cleat's Fx is
-#: taken as converged: the reference of bench/bench_fmu_cleat.py.  Its table in the README
-#: ("Accuracy and cost") gives each coarser setting's Fx error against it; a plot from a
-#: coarser setting says so
-FX_CONVERGED = (256, 24, 4)
+#: what the cleat's Fx needs to be within 10 % of the 256 x 24 reference of
+#: bench/bench_fmu_cleat.py (the README table 'Accuracy and cost'): at least 128 elements
+#: around (16 mm) and at least 768 contact points around the circumference (3 mm apart:
+#: n_around (points per edge - 1)).  A plot from a setting below either says so
+FX_MIN_AROUND, FX_MIN_POINTS_AROUND = 128, 768
 
 
 @dataclass
@@ -165,10 +165,11 @@ def fx_caveat(params):
     (empty if the mesh and the contact points are at least :data:`FX_CONVERGED`)."""
     na, nc = params.get("mesh.n_around", DEFAULT_MESH[0]), params.get("mesh.n_across", DEFAULT_MESH[1])
     pts = params.get("contact.points_per_edge", DEFAULT_CONTACT_POINTS)
-    if na >= FX_CONVERGED[0] and nc >= FX_CONVERGED[1] and pts >= FX_CONVERGED[2]:
+    if na >= FX_MIN_AROUND and na * (pts - 1) >= FX_MIN_POINTS_AROUND:
         return ""
-    return (f"Fx is not converged on {na} x {nc} with {pts} contact points per edge (converged from "
-            f"{FX_CONVERGED[0]} x {FX_CONVERGED[1]}): see the README, 'Accuracy and cost'")
+    return (f"Fx is not converged on {na} x {nc} with {pts} contact points per edge (it needs at least "
+            f"{FX_MIN_AROUND} elements and {FX_MIN_POINTS_AROUND} contact points around): see the README, "
+            f"'Accuracy and cost'")
 
 
 def plot_record(rec, path, title="", caveat=""):

@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 from cosim import scenarios as sc  # noqa: E402
+from tire_core.settings import COSIM_SETTINGS  # noqa: E402
 from cosim.master import CosimError, Master  # noqa: E402
 from cosim.roads import ISO8608_GD, iso8608_profile, iso8608_psd  # noqa: E402
 from cosim.tires import DirectTire, FmuTire  # noqa: E402
@@ -137,11 +138,11 @@ def test_a_discarded_step_is_retried_in_halves(fmu_file):
 
 def test_fmu_cleat_run_agrees_with_the_monolithic_reference(cleat_1ms):
     """The same quarter vehicle with the solver called directly and coupled tightly
-    (exchange at every 0.1 ms internal step, iterated to 1e-6 of the weight): peak Fz
-    and the Fx swing of the FMU run at H = 1 ms agree within 3 % (the GS coupling error
-    estimate above, plus the FMU run's start-of-step factorization policy, which
-    changes Newton iterates only within the tolerance)."""
-    ref = sc.cleat(20.0, direct=True, step=1e-4, iterate=True, **CLEAT)
+    (exchange at every internal step of the FMU's, solver.dt = 0.2 ms, iterated to 1e-6
+    of the weight): peak Fz and the Fx swing of the FMU run at H = 1 ms agree within 3 %
+    (the GS coupling error estimate above, plus the FMU run's start-of-step
+    factorization policy, which changes Newton iterates only within the tolerance)."""
+    ref = sc.cleat(20.0, direct=True, step=COSIM_SETTINGS.solver.dt, iterate=True, **CLEAT)
     ref_master_tol = 1e-6
     assert ref_master_tol <= 1e-6
     a, b = cleat_1ms.summary, ref.summary
@@ -192,14 +193,18 @@ def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):
         main(["drop", "--mesh", "3x1", "--fmu", str(fmu_file)])
 
 
-def test_the_fx_caveat_names_a_coarse_setting_and_not_the_converged_one():
-    """The plots of a setting coarser than the Fx reference of bench/bench_fmu_cleat.py
-    (mesh or contact points) carry a caveat; the reference setting none."""
-    na, nc, pts = sc.FX_CONVERGED
-    assert "Fx is not converged on 48 x 10 with 4 contact points" in sc.fx_caveat({})     # the defaults
-    assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc}) == ""
-    assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc, "contact.points_per_edge": 2}) != ""
-    assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc - 1}) != ""
+def test_the_fx_caveat_names_a_coarse_setting_and_not_a_converged_one():
+    """A plot from a setting that the free-spin cleat study found outside the Fx target
+    (README 'Accuracy and cost': 48 x 10 with 4 points 24 %, 96 x 20 with 8 points 14 %,
+    192 x 10 with 4 points 14 %) carries a caveat; the settings found within it (128 x 12
+    with 8 points 8.6 %, 192 x 10 with 6 points 7.6 %, 256 x 10 with 4 points 5.7 %) and
+    the FMU's defaults none."""
+    assert sc.fx_caveat({}) == ""                                                        # the defaults
+    for na, nc, pts in ((48, 10, 4), (96, 20, 8), (192, 10, 4)):
+        text = sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc, "contact.points_per_edge": pts})
+        assert f"Fx is not converged on {na} x {nc} with {pts} contact points" in text
+    for na, nc, pts in ((128, 12, 8), (192, 10, 6), (256, 10, 4)):
+        assert sc.fx_caveat({"mesh.n_around": na, "mesh.n_across": nc, "contact.points_per_edge": pts}) == ""
 
 
 def test_random_road_scenario_drives_the_fmu_over_its_profile(fmu_file, tmp_path):

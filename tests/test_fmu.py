@@ -15,7 +15,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 
 from tire_core.experiments import inflate, lowest_point, press  # noqa: E402
 from tire_core.force_element import TireForceElement  # noqa: E402
-from tire_core.rolling import DEFAULT_DYNAMIC_CONTACT_POINTS  # noqa: E402
+from tire_core.settings import COSIM_SETTINGS  # noqa: E402
 from tire_core.tire import build_tire  # noqa: E402
 
 MESH = {"mesh.n_around": 32, "mesh.n_across": 8}
@@ -122,8 +122,9 @@ def test_the_fmu_validates_and_names_its_variables_with_units(fmu_file, md):
 
 def test_static_force_matches_the_standalone_solver(md, unzipdir, vr, tire, first_contact):
     """At a rim height 20 mm below first contact, Fz of the FMU is within 0.5 % of the
-    standalone press-down (tire_core.experiments.press) to the same deflection."""
-    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=DEFAULT_DYNAMIC_CONTACT_POINTS)
+    standalone press-down (tire_core.experiments.press) to the same deflection, with the
+    FMU's contact points (COSIM_SETTINGS)."""
+    ref = press(tire, 2.5e5, "flat", DEFLECTION, steps=4, contact_points=COSIM_SETTINGS.contact.points_per_edge)
     t = Tire(md, unzipdir, vr, gravity=0.0).init(rim__pos__z=first_contact - DEFLECTION)
     Fz0 = t.get("rim.force.z")[0]
     for _ in range(3):
@@ -148,7 +149,7 @@ def test_simulate_fmu_with_input_signals_equals_the_direct_solver(fmu_file, tire
     res = simulate_fmu(str(fmu_file), fmi_type="CoSimulation", stop_time=n * h, output_interval=h,
                        start_values=dict(MESH, **{"rim.pos.z": z}), input=signals,
                        output=["rim.force.x", "rim.force.z", "rim.moment.y", "solver.iterations"])
-    fe = TireForceElement(tire)
+    fe = TireForceElement(tire, COSIM_SETTINGS)          # the FMU's defaults
     from tire_core.rotation import quat_from_rotvec
     fe.initialize([0.0, 0.0, z], [1, 0, 0, 0], [SPEED, 0, 0], [0, omega, 0])
     direct = [fe.outputs["force"].copy()]

@@ -8,7 +8,7 @@ import pytest
 
 from tire_core import interface
 from tire_core.errors import ModelError
-from tire_core.settings import COSIM_MESH, Settings
+from tire_core.settings import COSIM_MESH, COSIM_SETTINGS, Settings
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,11 +24,14 @@ def test_the_fmu_registers_the_table_with_its_types_causalities_and_units(md):
             assert float(got.start) == pytest.approx(v.default, rel=0, abs=0), v.name
 
 
-def test_setting_defaults_are_tire_cores_settings():
-    s = Settings()
+def test_setting_defaults_are_the_fmus_settings():
+    """The FMU's parameter defaults are COSIM_SETTINGS: tire_core's defaults but for the
+    contact points and the step (from the cleat study), and COSIM_MESH."""
+    s = COSIM_SETTINGS
+    assert s == Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 2e-4})
     p = interface.defaults(interface.PARAMETER)
-    assert p["friction"] == s.contact.friction.coefficient and p["solver.dt"] == s.solver.dt
-    assert p["contact.points_per_edge"] == s.contact.points_per_edge and p["gravity"] == s.gravity
+    assert p["friction"] == s.contact.friction.coefficient and p["solver.dt"] == s.solver.dt == 2e-4
+    assert p["contact.points_per_edge"] == s.contact.points_per_edge == 8 and p["gravity"] == s.gravity
     assert (p["mesh.n_around"], p["mesh.n_across"]) == (COSIM_MESH.n_around, COSIM_MESH.n_across)
     for v in interface.VARIABLES:
         if v.setting:

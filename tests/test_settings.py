@@ -63,7 +63,7 @@ def test_the_old_module_constants_are_the_settings_defaults():
     s = Settings()
     assert experiments.DEFAULT_PENALTY == s.contact.penalty == 2.0e9
     assert experiments.DEFAULT_CONTACT_POINTS == rolling.DEFAULT_DYNAMIC_CONTACT_POINTS == 4
-    assert scenarios.DEFAULT_CONTACT_POINTS == 4 and scenarios.DEFAULT_MESH == (48, 10)
+    assert scenarios.DEFAULT_CONTACT_POINTS == 8 and scenarios.DEFAULT_MESH == (128, 20)
     assert rolling.DEFAULT_FRICTION == 1.0 and rolling.DEFAULT_DAMPING == 1.5e-4 and rolling.DEFAULT_RTOL == 1e-3
     assert force_element.DEFAULT_STEP == 1e-4 and force_element.MAX_RIM_ACCELERATION == 1e3
     assert vehicle.GRAVITY == force_element.STANDARD_GRAVITY == 9.80665
@@ -100,8 +100,9 @@ def test_the_press_down_and_the_force_element_share_one_tire_on_rim(tire):
     from tire_core.force_element import TireForceElement
     res = press(tire, 2.0e5, "flat", 0.01, steps=2, contact_points=3)
     assert res.converged and res.force[-1, 2] > 0
-    fe = TireForceElement(tire, Settings().with_(**{"pressure.inflation": 2.0e5, "contact.points_per_edge": 3,
-                                                    "gravity": 0.0}))
+    # (FMU parameters that are not given take the FMU's defaults, COSIM_SETTINGS)
+    fe = TireForceElement(tire, st.COSIM_SETTINGS.with_(**{"pressure.inflation": 2.0e5,
+                                                           "contact.points_per_edge": 3, "gravity": 0.0}))
     assert isinstance(fe, TireOnRim)
     same = TireForceElement(tire, settings=Settings.from_fmu({"inflation_pressure": 2.0e5,
                                                               "contact.points_per_edge": 3, "gravity": 0.0}))

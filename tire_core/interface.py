@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from .errors import ModelError
-from .settings import COSIM_MESH, FMU_NAMES, Settings
+from .settings import COSIM_MESH, COSIM_SETTINGS, FMU_NAMES, Settings
 
 REAL, INTEGER, STRING = "Real", "Integer", "String"
 INPUT, OUTPUT, PARAMETER = "input", "output", "parameter"
@@ -39,7 +39,7 @@ class Variable:
 
 
 def _settings_default(path):
-    obj = Settings()
+    obj = COSIM_SETTINGS
     for part in path.split("."):
         obj = getattr(obj, part)
     return obj

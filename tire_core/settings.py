@@ -197,8 +197,9 @@ class Settings:
     @classmethod
     def from_fmu(cls, parameters):
         """Settings from FMU parameters by name (:data:`FMU_NAMES`); names that are not
-        settings (mesh, road, tire, init) are ignored, missing ones take the defaults."""
-        return cls().with_(**{FMU_NAMES[k]: v for k, v in parameters.items() if k in FMU_NAMES})
+        settings (mesh, road, tire, init) are ignored, missing ones take the FMU's
+        defaults (:data:`COSIM_SETTINGS`)."""
+        return COSIM_SETTINGS.with_(**{FMU_NAMES[k]: v for k, v in parameters.items() if k in FMU_NAMES})
 
     def fmu_values(self):
         """``{FMU parameter name: value}`` of these settings."""
@@ -219,10 +220,11 @@ class MeshSettings:
 
 #: the standalone solver's mesh (tire_core.tire.build_tire, the CLIs)
 TIRE_CORE_MESH = MeshSettings(96, 20)
-#: the FMU's and the co-simulation's mesh: about 2600 unknowns; the in-element contact
-#: points (4 per edge, 11 mm apart) resolve the 20 mm cleat that the 43 mm elements alone
-#: would not (accuracy and cost: the README table 'Time step, mesh and cost')
-COSIM_MESH = MeshSettings(48, 10)
+#: the FMU's and the co-simulation's mesh, with :data:`COSIM_SETTINGS`: the cheapest
+#: setting of the free-spin cleat study (bench/bench_fmu_cleat.py; the README table
+#: 'Accuracy and cost') whose Fz and Fx are within 3 % and 10 % of the 256 x 24
+#: reference: 16 mm elements around the tread, 20 across (Fz needs them), 17,920 unknowns
+COSIM_MESH = MeshSettings(128, 20)
 
 #: FMU parameter name -> dotted setting name
 FMU_NAMES = {
@@ -283,3 +285,10 @@ def describe(obj=None, prefix=""):
             rows.append((name, v, f.metadata["unit"], " or ".join(valid) if isinstance(valid, tuple) else valid,
                          f.metadata["source"]))
     return rows
+
+
+#: the FMU's and the co-simulation's settings: the defaults but for the contact points
+#: (8 per edge, 2.3 mm apart on :data:`COSIM_MESH`: the cleat's Fx needs points at most
+#: about 3 mm apart) and the internal step (2e-4 s: against 1e-4 s it moved Fx by 0.4 %
+#: of its range on 128 x 12 and cost 0.7 times as much)
+COSIM_SETTINGS = Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 2e-4})
