@@ -353,37 +353,54 @@ def _contact_chunk(order, span, cfg, geom, road, par, pos, out, flags, est, cp_o
             _add_point_tangent(data, pos[e], nodes, cpN, k, hh, T, TR, Kc, M)
 
 
-@njit(cache=True, parallel=True)
-def _assemble_contact(cfg, geom, road, par, pos, out, want_tangent, stats, cp_out, H, split):
-    """:func:`assemble_contact`'s kernel; out = (f6, data), split = (colors, nthreads).
-    (The tuples are unpacked once per chunk: an array taken from a tuple is a new
-    reference, whose count numba changes atomically, a cost in the loop over the
-    points.)"""
-    elems = geom[1]
-    H1 = H[1]
-    colors, nthreads = split
-    cptr, bptr, order = colors
+@njit(cache=True)
+def _contact_setup(par, H, nc):
+    """The friction law of the parameters, the brush law's end deflections H[1]
+    zeroed, and the statistics per element (nc, 7) to fill."""
     mu = par[MU]
     law = _NO_FRICTION if not (mu > 0.0 and par[INV_DT] > 0.0) else (_BRUSH if par[KT] > 0.0 else _VISCOUS)
     if law == _BRUSH:
+        H1 = H[1]
         for ie in range(H1.shape[0]):
             clear(H1[ie])
-    nc = elems.shape[0]
-    est = np.empty((nc, 7))
-    if nthreads == 1:
-        _contact_chunk(order, (0, nc, 1), cfg, geom, road, par, pos, out, (law, want_tangent), est, cp_out, H)
-    else:
-        for c in range(cptr.shape[0] - 1):
-            for t in prange(nthreads):
-                _contact_chunk(order, (bptr[cptr[c]] + t, bptr[cptr[c + 1]], nthreads), cfg, geom, road, par, pos,
-                               out, (law, want_tangent), est, cp_out, H)
-    # the statistics added up in element order, whatever the thread count
-    for ie in range(nc):
+    return law, np.empty((nc, 7))
+
+
+@njit(cache=True)
+def _contact_sums(est, stats):
+    """The statistics added up in element order, whatever the thread count."""
+    for ie in range(est.shape[0]):
         stats[0] += est[ie, 0]
         stats[1] += est[ie, 1]
         stats[2] = max(stats[2], est[ie, 2])
         for j in range(3, 7):
             stats[j] += est[ie, j]
+
+
+@njit(cache=True)
+def _assemble_contact_1(cfg, geom, road, par, pos, out, want_tangent, stats, cp_out, H, colors):
+    """:func:`assemble_contact` on one thread, the elements in the colours' order; out =
+    (f6, data).  (The tuples are unpacked once per chunk: an array taken from a tuple is
+    a new reference, whose count numba changes atomically, a cost in the loop over the
+    points.)"""
+    nc = geom[1].shape[0]
+    law, est = _contact_setup(par, H, nc)
+    _contact_chunk(colors[2], (0, nc, 1), cfg, geom, road, par, pos, out, (law, want_tangent), est, cp_out, H)
+    _contact_sums(est, stats)
+
+
+@njit(cache=True, parallel=True)
+def _assemble_contact(cfg, geom, road, par, pos, out, want_tangent, stats, cp_out, H, split):
+    """:func:`assemble_contact` on nthreads >= 2 threads, split = (colors, nthreads)
+    (a kernel of its own: see :func:`tire_core.element._shell_force`)."""
+    colors, nthreads = split
+    cptr, bptr, order = colors
+    law, est = _contact_setup(par, H, geom[1].shape[0])
+    for c in range(cptr.shape[0] - 1):
+        for t in prange(nthreads):
+            _contact_chunk(order, (bptr[cptr[c]] + t, bptr[cptr[c + 1]], nthreads), cfg, geom, road, par, pos, out,
+                           (law, want_tangent), est, cp_out, H)
+    _contact_sums(est, stats)
 
 
 def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, cp_out, H, colors, nthreads=None):
@@ -423,8 +440,11 @@ def assemble_contact(cfg, geom, road, par, pos, f6, data, want_tangent, stats, c
         nthreads-th element of its colour: the elements in contact lie together, and
         contiguous runs would give them all to one thread.
     """
+    n = threads() if nthreads is None else int(nthreads)
+    if n == 1:
+        return _assemble_contact_1(cfg, geom, road, par, pos, (f6, data), bool(want_tangent), stats, cp_out, H, colors)
     return _assemble_contact(cfg, geom, road, par, pos, (f6, data), bool(want_tangent), stats, cp_out, H,
-                             (colors, threads() if nthreads is None else int(nthreads)))
+                             (colors, n))
 
 
 @dataclass(frozen=True)

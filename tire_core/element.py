@@ -426,36 +426,52 @@ def _force_chunk(order, span, L, R, ref, mid, f6, wants, s_out, We, Ne):
         _add_force(kin, S, nodes, P, f6)
 
 
-@njit(cache=True, parallel=True)
-def _shell_force(L, R, ref, split, mid, f6, noise, wants, s_out):
-    """:func:`shell_force` on ``nthreads`` threads, split = (colors, nthreads): colour by
-    colour, the runs of each colour split in nthreads parts (one thread: no parallel
-    region at all); the energy and the round-off size added up in element order
-    afterwards.  mid = (s_prev, a, visc), wants = (want_energy, want_noise)."""
-    conn = ref[0]
-    colors, nthreads = split
-    cptr, bptr, order = colors
+@njit(cache=True)
+def _force_sums(We, Ne, wants, noise):
+    """The energy (returned) and the round-off size (added to noise) of
+    :func:`shell_force`, summed in element order from their values per element."""
     want_energy, want_noise = wants
-    ne = conn.shape[0]
-    We = np.empty(ne if want_energy else 0)
-    Ne = np.empty(ne if want_noise else 0)
-    if nthreads == 1:
-        _force_chunk(order, (0, ne), L, R, ref, mid, f6, wants, s_out, We, Ne)
-    else:
-        for c in range(cptr.shape[0] - 1):
-            r0 = cptr[c]
-            m = cptr[c + 1] - r0
-            for t in prange(nthreads):
-                _force_chunk(order, (bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads]), L, R, ref, mid,
-                             f6, wants, s_out, We, Ne)
     Wtot = 0.0
     if want_energy:
-        for e in range(ne):
+        for e in range(We.shape[0]):
             Wtot += We[e]
     if want_noise:
-        for e in range(ne):
+        for e in range(Ne.shape[0]):
             noise[0] += Ne[e]
     return Wtot
+
+
+@njit(cache=True)
+def _shell_force_1(L, R, ref, colors, mid, f6, noise, wants, s_out):
+    """:func:`shell_force` on one thread: the elements in the colours' order, as
+    :func:`_shell_force` takes them (mid = (s_prev, a, visc), wants = (want_energy,
+    want_noise))."""
+    ne = ref[0].shape[0]
+    We = np.empty(ne if wants[0] else 0)
+    Ne = np.empty(ne if wants[1] else 0)
+    _force_chunk(colors[2], (0, ne), L, R, ref, mid, f6, wants, s_out, We, Ne)
+    return _force_sums(We, Ne, wants, noise)
+
+
+@njit(cache=True, parallel=True)
+def _shell_force(L, R, ref, split, mid, f6, noise, wants, s_out):
+    """:func:`shell_force` on ``nthreads`` >= 2 threads, split = (colors, nthreads):
+    colour by colour, the runs of each colour split in nthreads parts; the energy and
+    the round-off size added up in element order afterwards.  (A kernel of its own, not
+    a branch of :func:`_shell_force_1`: a parallel kernel takes twice as long to compile,
+    and one thread needs none.)"""
+    colors, nthreads = split
+    cptr, bptr, order = colors
+    ne = ref[0].shape[0]
+    We = np.empty(ne if wants[0] else 0)
+    Ne = np.empty(ne if wants[1] else 0)
+    for c in range(cptr.shape[0] - 1):
+        r0 = cptr[c]
+        m = cptr[c + 1] - r0
+        for t in prange(nthreads):
+            _force_chunk(order, (bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads]), L, R, ref, mid,
+                         f6, wants, s_out, We, Ne)
+    return _force_sums(We, Ne, wants, noise)
 
 
 def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out, colors=None):
@@ -479,8 +495,10 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     """
     if colors is None:
         colors = greedy_colors(ref[0], RUN)
-    return _shell_force(L, R, ref, (colors, threads()), (s_prev, a, visc), f6, noise,
-                        (bool(want_energy), bool(want_noise)), s_out)
+    n, mid, wants = threads(), (s_prev, a, visc), (bool(want_energy), bool(want_noise))
+    if n == 1:
+        return _shell_force_1(L, R, ref, colors, mid, f6, noise, wants, s_out)
+    return _shell_force(L, R, ref, (colors, n), mid, f6, noise, wants, s_out)
 
 
 @njit(cache=True)
@@ -590,31 +608,44 @@ def _assemble_chunk(order, span, L, R, ref, mid, pos, out, wants, We, Ne):
         scatter(K, pos[e], data)
 
 
-@njit(cache=True, parallel=True)
-def _shell_assemble(L, R, ref, split, mid, pos, out, noise, wants):
-    """:func:`shell_assemble` on ``nthreads`` threads (as :func:`_shell_force`); out =
-    (f6, data), wants = (want_tangent, same)."""
-    conn = ref[0]
-    colors, nthreads = split
-    cptr, bptr, order = colors
-    ne = conn.shape[0]
-    We = np.empty(ne)
-    Ne = np.empty(ne)
-    if nthreads == 1:
-        _assemble_chunk(order, (0, ne), L, R, ref, mid, pos, out, wants, We, Ne)
-    else:
-        for c in range(cptr.shape[0] - 1):
-            r0 = cptr[c]
-            m = cptr[c + 1] - r0
-            for t in prange(nthreads):
-                _assemble_chunk(order, (bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads]), L, R, ref,
-                                mid, pos, out, wants, We, Ne)
+@njit(cache=True)
+def _assemble_sums(We, Ne, noise):
+    """The energy (returned) and the round-off size (added to noise) of
+    :func:`shell_assemble`, summed in element order."""
     Wtot = 0.0
-    for e in range(ne):
+    for e in range(We.shape[0]):
         Wtot += We[e]
-    for e in range(ne):
+    for e in range(Ne.shape[0]):
         noise[0] += Ne[e]
     return Wtot
+
+
+@njit(cache=True)
+def _shell_assemble_1(L, R, ref, colors, mid, pos, out, noise, wants):
+    """:func:`shell_assemble` on one thread, the elements in the colours' order; out =
+    (f6, data), wants = (want_tangent, same)."""
+    ne = ref[0].shape[0]
+    We = np.empty(ne)
+    Ne = np.empty(ne)
+    _assemble_chunk(colors[2], (0, ne), L, R, ref, mid, pos, out, wants, We, Ne)
+    return _assemble_sums(We, Ne, noise)
+
+
+@njit(cache=True, parallel=True)
+def _shell_assemble(L, R, ref, split, mid, pos, out, noise, wants):
+    """:func:`shell_assemble` on ``nthreads`` >= 2 threads (as :func:`_shell_force`)."""
+    colors, nthreads = split
+    cptr, bptr, order = colors
+    ne = ref[0].shape[0]
+    We = np.empty(ne)
+    Ne = np.empty(ne)
+    for c in range(cptr.shape[0] - 1):
+        r0 = cptr[c]
+        m = cptr[c + 1] - r0
+        for t in prange(nthreads):
+            _assemble_chunk(order, (bptr[r0 + t * m // nthreads], bptr[r0 + (t + 1) * m // nthreads]), L, R, ref,
+                            mid, pos, out, wants, We, Ne)
+    return _assemble_sums(We, Ne, noise)
 
 
 def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangent, same, colors=None):
@@ -657,9 +688,9 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
         are computed once and the symmetric material product is used
     colors : (cptr, bptr, order) a colouring of conn,
         :func:`tire_core.coloring.greedy_colors` (the model's
-        :attr:`~tire_core.model.ShellModel.colors`); None: computed here.  The elements are evaluated colour by colour on
-        :func:`tire_core.coloring.threads` threads, and the result is the same bit for
-        bit on any number of them.
+        :attr:`~tire_core.model.ShellModel.colors`); None: computed here.  The
+        elements are evaluated colour by colour on :func:`tire_core.coloring.threads`
+        threads, and the result is the same bit for bit on any number of them.
 
     Returns
     -------
@@ -667,8 +698,10 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     """
     if colors is None:
         colors = greedy_colors(ref[0], RUN)
-    return _shell_assemble(L, R, ref, (colors, threads()), (s_prev, a, visc), pos, (f6, data), noise,
-                           (bool(want_tangent), bool(same)))
+    n, mid, out, wants = threads(), (s_prev, a, visc), (f6, data), (bool(want_tangent), bool(same))
+    if n == 1:
+        return _shell_assemble_1(L, R, ref, colors, mid, pos, out, noise, wants)
+    return _shell_assemble(L, R, ref, (colors, n), mid, pos, out, noise, wants)
 
 
 def reference_data(X0, D0, conn, thickness, Q, Gs, angle, laminate=None):

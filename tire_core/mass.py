@@ -64,7 +64,12 @@ class MassMatrix:
     def add_tangent(self, c, TL, TR, pos, data):
         """Add ``c P_L^T M P_R`` into the reduced tangent data (colour by colour on
         :func:`tire_core.coloring.threads` threads, as the shell's tangent)."""
-        _mass_tangent(self.model.conn, self.me_phi, self.me_d, c, TL, TR, pos, data, self.model.colors, threads())
+        colors, n = self.model.colors, threads()
+        if n == 1:          # (the elements in the colours' order, as on more threads)
+            _mass_chunk(colors[2], 0, colors[2].shape[0], self.model.conn, self.me_phi, self.me_d, c, TL, TR, pos,
+                        data)
+        else:
+            _mass_tangent(self.model.conn, (self.me_phi, self.me_d), c, TL, TR, pos, data, (colors, n))
 
 
 @njit(cache=True)
@@ -80,14 +85,14 @@ def _mass_chunk(order, lo, hi, conn, me_phi, me_d, c, TL, TR, pos, data):
 
 
 @njit(cache=True, parallel=True)
-def _mass_tangent(conn, me_phi, me_d, c, TL, TR, pos, data, colors, nthreads):
-    """Add ``c P_L^T M P_R`` element by element: the nodal block of M is
-    ``diag(M_phi,IJ I3, M_d,IJ I3)``; the elements colour by colour (``colors``,
-    :func:`tire_core.coloring.greedy_colors`), each colour split among ``nthreads``."""
+def _mass_tangent(conn, me, c, TL, TR, pos, data, split):
+    """Add ``c P_L^T M P_R`` element by element on nthreads >= 2 threads, me = (me_phi,
+    me_d): the nodal block of M is ``diag(M_phi,IJ I3, M_d,IJ I3)``; the elements colour
+    by colour, split = (colors, nthreads) (:func:`tire_core.coloring.greedy_colors`),
+    the runs of each colour split among the threads."""
+    colors, nthreads = split
     cptr, bptr, order = colors
-    if nthreads == 1:
-        _mass_chunk(order, 0, conn.shape[0], conn, me_phi, me_d, c, TL, TR, pos, data)
-        return
+    me_phi, me_d = me
     for k in range(cptr.shape[0] - 1):
         r0 = cptr[k]
         m = cptr[k + 1] - r0
