@@ -132,21 +132,10 @@ def parse_definition(data, source="", size=None):
     materials = {}
     for mname, m in mats.items():
         where = f"{source} [materials.{mname}]"
-        if not isinstance(m, dict):
-            raise ModelError(f"{where}: must be a table")
-        iso = "E" in m or "nu" in m
-        keys = _ISO_KEYS if iso else _MAT_KEYS
-        unknown = set(m) - set(keys)
-        if unknown:
-            raise ModelError(f"{where}: unknown keys {sorted(unknown)}; expected {list(_MAT_KEYS)} "
-                             f"(orthotropic) or {list(_ISO_KEYS)} (isotropic)")
-        vals = {k: float(_need(m, k, where)) for k in keys}
-        try:
-            materials[mname] = Isotropic(**vals) if iso else Orthotropic(**vals)
-        except ModelError:
-            raise
-        except ValueError as exc:
-            raise ModelError(f"{where}: {exc}") from None
+        iso = isinstance(m, dict) and ("E" in m or "nu" in m)
+        vals = _numbers(m, _ISO_KEYS if iso else _MAT_KEYS, where,
+                        f"{list(_MAT_KEYS)} (orthotropic) or {list(_ISO_KEYS)} (isotropic)")
+        materials[mname] = _made(Isotropic if iso else Orthotropic, vals, where)
     plies = _parse_plies(data.get("plies", {}), source)
     regs = data.get("regions")
     if not isinstance(regs, list) or not regs:
@@ -192,6 +181,31 @@ def parse_definition(data, source="", size=None):
     return TireDefinition(str(tire.get("name", tsize)), tsize, regions, source)
 
 
+def _table(table, keys, where, expected):
+    """Refuse a ``table`` that is not a table or has keys other than ``keys``."""
+    if not isinstance(table, dict):
+        raise ModelError(f"{where}: must be a table")
+    unknown = set(table) - set(keys)
+    if unknown:
+        raise ModelError(f"{where}: unknown keys {sorted(unknown)}; expected {expected}")
+
+
+def _numbers(table, keys, where, expected):
+    """``{key: float}`` of a material table that must hold exactly ``keys``."""
+    _table(table, keys, where, expected)
+    return {k: float(_need(table, k, where)) for k in keys}
+
+
+def _made(kind, values, where):
+    """``kind(**values)``, a ValueError of it a ModelError that says where."""
+    try:
+        return kind(**values)
+    except ModelError:
+        raise
+    except ValueError as exc:
+        raise ModelError(f"{where}: {exc}") from None
+
+
 def _parse_plies(plies, source):
     """The ``[plies.NAME]`` tables: cord-rubber ply materials (:class:`~tire_core.laminate.CordRubber`)."""
     if not isinstance(plies, dict):
@@ -199,16 +213,7 @@ def _parse_plies(plies, source):
     out = {}
     for pname, p in plies.items():
         where = f"{source} [plies.{pname}]"
-        if not isinstance(p, dict):
-            raise ModelError(f"{where}: must be a table")
-        unknown = set(p) - set(_PLY_KEYS)
-        if unknown:
-            raise ModelError(f"{where}: unknown keys {sorted(unknown)}; expected {list(_PLY_KEYS)}")
-        vals = {k: float(_need(p, k, where)) for k in _PLY_KEYS}
-        try:
-            out[pname] = CordRubber(**vals)
-        except ValueError as exc:
-            raise ModelError(f"{where}: {exc}") from None
+        out[pname] = _made(CordRubber, _numbers(p, _PLY_KEYS, where, list(_PLY_KEYS)), where)
     return out
 
 
@@ -231,11 +236,7 @@ def _parse_layers(r, materials, plies, where):
     specs = []
     for k, l in enumerate(layers):
         lw = f"{where} layer {k + 1}"
-        if not isinstance(l, dict):
-            raise ModelError(f"{lw}: must be a table")
-        unknown = set(l) - set(_LAYER_KEYS)
-        if unknown:
-            raise ModelError(f"{lw}: unknown keys {sorted(unknown)}; expected {list(_LAYER_KEYS)}")
+        _table(l, _LAYER_KEYS, lw, list(_LAYER_KEYS))
         if ("ply" in l) == ("material" in l):
             raise ModelError(f"{lw}: give exactly one of 'ply' (a [plies] name: {sorted(plies)}) "
                              f"and 'material' (a [materials] name: {sorted(materials)})")
