@@ -188,6 +188,8 @@ def test_a_dynamic_step_with_contact_is_the_same_on_any_thread_count():
 
 
 def test_the_thread_count_is_checked_and_capped(monkeypatch):
+    import tire_core
+    assert tire_core.set_threads is set_threads
     monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)      # (restored after the test)
     set_threads(1)
     assert "OMP_WAIT_POLICY" not in os.environ
