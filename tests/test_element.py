@@ -210,3 +210,26 @@ def test_force_only_step_kernel_matches_shell_assemble(model, rng):
     for lo, hi in ((0, 3), (3, 6), (6, 8)):
         blocks[lo:hi, lo:hi] = True
     assert np.all(model.Dw[:, :, ~blocks] == 0.0)
+
+
+@pytest.mark.parametrize("model", _models(), ids=["cylinder-orthotropic", "sphere", "distorted-plate"])
+def test_strain_energy_kernel_is_the_assembly_energy(model, rng):
+    """strain_energy, the energy-only kernel of the FMU's outputs, gives the W of a
+    static assembly bit for bit at a deformed state, 0 at a rigid motion of the
+    reference (rigid motions give zero strain), and it is the energy whose gradient is
+    the internal force: W(q + e v) - W(q - e v) = 2 e f.v to second order in e."""
+    from tire_core.element import strain_energy
+    X, D, T = random_state(model, rng)
+    X, D, T = random_state(model, rng, pos_amp=0.01, rot_amp=0.05, rigid=False)
+    W_assembly = internal(model, X, D, T, want_tangent=False)[2]
+    W = strain_energy(X, D, model.conn, model.s0, model.Dw)
+    assert W == W_assembly and W > 0.0
+    Xr, Dr, _ = random_state(model, rng, pos_amp=0.0, rot_amp=0.0)
+    assert abs(strain_energy(Xr, Dr, model.conn, model.s0, model.Dw)) <= 1e-20 * max(W, 1.0)
+    # the force is the position gradient of the energy (directors held)
+    f6 = internal(model, X, D, T, want_tangent=False)[0]
+    v = rng.normal(size=X.shape)
+    eps = 1e-7 * np.ptp(model.X0, axis=0).max()
+    dW = (strain_energy(X + eps * v, D, model.conn, model.s0, model.Dw)
+          - strain_energy(X - eps * v, D, model.conn, model.s0, model.Dw)) / (2 * eps)
+    assert dW == pytest.approx(float(np.sum(f6[:, :3] * v)), rel=1e-5)

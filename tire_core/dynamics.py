@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .assembly import DofMap, internal
+from .assembly import DofMap
 from .constraints import Constraints
 from .director import nodal_bases, update_directors
-from .element import element_strains, shell_assemble, shell_force
+from .element import element_strains, shell_assemble, shell_force, strain_energy
 from .errors import ConvergenceError, ModelError
 from .linsolve import LinearSolver
 from .mass import MassMatrix
@@ -250,7 +250,8 @@ class MidpointIntegrator:
 
     def energy(self, state):
         """Kinetic and strain energy [J]."""
-        W = internal(self.model, state.X, state.D, state.T, want_tangent=False)[2]
+        m = self.model
+        W = strain_energy(state.X, state.D, m.conn, m.s0, m.Dw)
         return self.mass.kinetic_energy(state.V, state.W), W
 
     def momenta(self, state, about=(0.0, 0.0, 0.0)):

@@ -242,6 +242,35 @@ def element_strains(X, D, conn, s0):
 
 
 @njit(cache=True)
+def strain_energy(X, D, conn, s0, Dw):
+    """Strain energy [J] of the configuration (X, D): the W that :func:`shell_assemble`
+    returns there (``same = True``), bit for bit (the same strains and stresses of each
+    element, summed in element order), without the force or the tangent (a tenth of the
+    cost of an assembly on the default tire).
+
+    Parameters
+    ----------
+    X, D : (nn, 3) positions and directors
+    conn : (ne, 4) int64;  s0 : (ne, NF) reference strains;  Dw : (ne, N_GP, 8, 8)
+    """
+    ne = conn.shape[0]
+    We = np.empty(ne)
+    Xe = np.empty((8, 3))
+    kin = np.empty((N_KIN, 4, 3))
+    s = np.empty(NF)
+    S = np.empty(NF)
+    for e in range(ne):
+        _gather(X, D, conn[e], Xe)
+        _kinematics(Xe, kin)
+        _strains(kin, s0[e], s)
+        We[e] = _stresses(s, Dw[e], S)
+    W = 0.0
+    for e in range(ne):
+        W += We[e]
+    return W
+
+
+@njit(cache=True)
 def element_force_tangent(Xe, s0e, Dwe):
     """Internal force and exact tangent of one element in its 24 unconstrained unknowns.
 
