@@ -1,0 +1,116 @@
+"""The virtual test rig (tire_core.rig): each measurement on a coarse mesh against what
+must hold physically, and the command line's files."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from tire_core.rig import Rig, footprint, kx, radius, rolling_resistance, stiffness
+from tire_core.tire import build_tire
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    return Rig(None, (24, 6))
+
+
+@pytest.fixture(scope="module")
+def medium():
+    return Rig(None, (32, 8))
+
+
+def _belt_estimate(defn, radius0, p):
+    """Thin-cylinder membrane growth p R^2 / (E1 h) of the tread belt [m] (hoop stress
+    p R / h; Timoshenko & Woinowsky-Krieger, Theory of plates and shells, 1959, sect.
+    114; the issue 16 trace), R the crown's mid-surface radius (outer radius less h/2)."""
+    tread = next(r for r in defn.regions if r.kind == "tread")
+    h, E1 = tread.section.thickness, tread.section.material.E1
+    R = radius0 - 0.5 * h
+    return p * R ** 2 / (E1 * h)
+
+
+def test_radius_grows_with_pressure_as_the_belt_membrane(coarse):
+    r = radius(coarse, (0.0, 1.0e5, 2.5e5))
+    assert np.all(np.diff(r.radius) > 0) and np.all(np.diff(r.width) > 0)
+    grow = r.radius[-1] - r.radius[0]
+    est = _belt_estimate(coarse.tire.definition, r.radius[0], 2.5e5)
+    assert grow == pytest.approx(est, rel=0.10), (grow, est)     # 11.8 mm against 11.4 mm
+    assert r.to_dict()["radius growth [mm/bar]"] == pytest.approx(r.growth * 1e8)
+
+
+def test_vertical_stiffness_rises_with_pressure(coarse):
+    k = stiffness(coarse, (1.5e5, 2.5e5))
+    assert all(k.converged) and np.all(np.isfinite(k.secant))
+    assert k.secant[1] > 1.1 * k.secant[0], k.secant           # the air carries most of the load
+    # the tangent at 4 kN lies near the 3-5 kN secant (a smooth, mildly progressive curve)
+    assert np.allclose(k.tangent, k.secant, rtol=0.15)
+    assert 1e5 < k.secant[1] < 1e6                               # 100-1000 N/mm: a passenger tire
+
+
+def test_footprint_grows_with_load_and_carries_it(medium):
+    f = footprint(medium, (2000.0, 6000.0), 2.5e5)
+    a, b = f.prints
+    assert a.load == pytest.approx(2000.0, rel=0.03) and b.load == pytest.approx(6000.0, rel=0.03)
+    assert b.length > a.length and b.area > a.area and b.width >= a.width
+    # the geometric chord of the unloaded circle at the rim travel bounds the length from
+    # above: the belt ring bulges fore and aft of the patch instead of sinking into the road
+    for fp in (a, b):
+        assert fp.length < fp.chord
+        assert fp.width < float(np.ptp(medium.tire.outer_surface(medium.tire.model.X0, medium.tire.model.D0)[:, 1]))
+    # the contact pressure picture carries the rim's load (static, frictionless): sum p w = Fz
+    c = medium.on_rim(2.5e5).contact
+    for fp in (a, b):
+        assert float(np.sum(fp.points[:, 2] * c.cpw.reshape(-1))) == pytest.approx(fp.load, rel=1e-3)
+
+
+def test_power_balance_of_free_rolling_closes(medium):
+    rr = rolling_resistance(medium, load=4000.0, speed=10.0, distance=1.0)
+    # the bookkeeping is exact: rim work + Newton error = stored + dissipated, to round-off
+    assert abs(rr.closure) < 1e-8 * rr.w_rim
+    # the tire dissipates, never creates, energy; the rim puts it in
+    assert rr.d_damping > 0 and rr.d_contact > 0 and rr.w_rim > 0
+    # steady: the stored energies and the Newton error are small against the dissipation
+    assert abs(rr.stored_change) < 0.15 * (rr.d_damping + rr.d_contact)
+    assert abs(rr.newton_error) < 0.10 * rr.w_rim
+    # the two rolling resistance coefficients agree (1.4 % measured on 32 x 8)
+    assert rr.rrc_force > 0 and rr.rrc_power > 0
+    assert rr.agreement < 0.08, (rr.rrc_force, rr.rrc_power)
+    assert rr.fx_settling.settled
+
+
+def test_kx_has_the_sign_of_slip_and_short_runs_are_flagged(medium):
+    x = kx(medium, load=4000.0, speed=10.0, slips=(-0.01, 0.01), distance=0.8)
+    assert x.fx[0] < 0 < x.fx[1]                                # braking pulls back, driving pushes
+    assert x.kx > 0 and 3.0 < x.kx / x.fz.mean() < 60.0
+    assert abs(x.fx[0] + x.fx[1]) < 0.3 * (x.fx[1] - x.fx[0])   # near-linear, the rolling resistance aside
+    short = kx(medium, load=4000.0, speed=10.0, slips=(-0.01, 0.01), distance=0.06)
+    assert not short.settled                                    # 60 mm: the tread state is still building up
+
+
+def test_cli_writes_json_and_csv_for_a_users_tire(tmp_path):
+    from tire_core.cli.rig import main
+    # a user's definition: the bundled one with a belt twice as stiff (E1 of the tread)
+    from importlib import resources
+    text = resources.files("tire_core.data").joinpath("225_45R17.toml").read_text()
+    text = text.replace("E1 = 150e6", "E1 = 300e6", 1)
+    user = tmp_path / "stiff_belt.toml"
+    user.write_text(text)
+    out = tmp_path / "rig"
+    rc = main(["--tire", str(user), "--mesh", "24x6", "--only", "radius,modes", "--radius-pressures", "0,1e5,2.5e5",
+               "--modes", "8", "--no-plots", "--out", str(out)])
+    assert rc == 0
+    doc = json.loads((out / "rig.json").read_text())
+    assert doc["tire"]["source"] == str(user) and doc["tire"]["mesh [around x across]"] == [24, 6]
+    assert set(doc["results"]) == {"radius", "modes"} and set(doc["cost [s]"]) == {"radius", "modes"}
+    for name in ("radius.csv", "radius_profiles.csv", "modes.csv", "mode_shapes.csv"):
+        assert (out / name).stat().st_size > 0, name
+    with open(out / "modes.csv") as fh:
+        head = fh.readline().strip().split(",")
+    assert "frequency [Hz]" in head and "label" in head
+    # the stiffer belt halves the membrane estimate; the rig sees the user's tire
+    r = doc["results"]["radius"]
+    grow = r["radius change from the lowest pressure [mm]"][-1] * 1e-3
+    est = _belt_estimate(build_tire(str(user), None, 24, 6).definition, r["unloaded radius [m]"][0], 2.5e5)
+    assert grow == pytest.approx(est, rel=0.15), (grow, est)
+    assert grow < 0.7 * 11.4e-3
