@@ -8,12 +8,15 @@ from ..errors import ConvergenceError, ModelError
 from ..experiments import lowest_point
 from ..road import Flat
 from ..rolling import ROLLING_SETTINGS
+from ..settings import TIRE_CORE_MESH
 from ..tire import Tire, build_tire
 from ..tire_on_rim import TireOnRim, inflate
 
-#: the rig's default mesh (elements around, across): the whole rig in a few minutes on
-#: one core; the README's table says what a finer mesh changes
-RIG_MESH = (48, 10)
+#: the rig's default mesh (elements around, across): tire_core's standalone mesh
+#: (TIRE_CORE_MESH, 96 x 20), the whole rig in about 2.5 minutes on one core
+#: (bench/bench_rig.py); 48 x 10 takes 25 s, with the footprint length resolved to one
+#: element (43 mm) only and the modes 1-3 % higher
+RIG_MESH = (TIRE_CORE_MESH.n_around, TIRE_CORE_MESH.n_across)
 #: the rig's time step in rolling runs [s] (the FMU's, tire_core.settings.COSIM_SETTINGS)
 RIG_DT = 2e-4
 
