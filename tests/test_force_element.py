@@ -67,20 +67,32 @@ def rolling_at(R0, z, t, v=2.0):
     return [v * t, 0.0, z], quat_from_rotvec(np.array(w) * t), vel, w
 
 
-def test_state_round_trip_gives_identical_outputs(tire, first_contact):
-    fe = TireForceElement(tire)
+VISCOELASTIC = Settings().with_(**{"viscoelastic.loss_factor": 0.15, "damping": 0.0})
+
+
+@pytest.mark.parametrize("settings", [None, VISCOELASTIC], ids=["kelvin-voigt", "viscoelastic"])
+def test_state_round_trip_gives_identical_outputs(tire, first_contact, settings):
+    fe = TireForceElement(tire, settings)
     z = first_contact - DEFLECTION
     fe.initialize(*rolling(first_contact, z))
     fe.advance(1e-3, *rolling_at(first_contact, z, 0.0))
     saved = fe.get_state()
-    # the state carries the brush friction's tread deflections, and they travel with it
+    # the state carries the brush friction's tread deflections (and the viscoelastic
+    # branches' strains), and they travel with it
     assert np.abs(saved.dynamic.H).max() > 1e-6
     blob = state_to_bytes(saved)
-    assert np.array_equal(state_from_bytes(blob, tire.model.n_nodes).dynamic.H, saved.dynamic.H)
+    back = state_from_bytes(blob, tire.model.n_nodes).dynamic
+    assert np.array_equal(back.H, saved.dynamic.H)
+    if settings is None:
+        assert saved.dynamic.Z is None and back.Z is None
+    else:
+        assert np.abs(saved.dynamic.Z).max() > 1e-6 and np.array_equal(back.Z, saved.dynamic.Z)
+        with pytest.raises(ModelError, match="fingerprint"):      # not into an element without the branches
+            TireForceElement(tire).set_state(saved)
     a = [fe.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (1, 2)]
     fe.set_state(saved)
     b = [fe.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (1, 2)]
-    fe2 = TireForceElement(tire)
+    fe2 = TireForceElement(tire, settings)
     fe2.initialize(*rolling(first_contact, z))
     fe2.set_state(state_from_bytes(blob, tire.model.n_nodes))
     c = [fe2.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (1, 2)]

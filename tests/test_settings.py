@@ -15,7 +15,7 @@ from tire_core.tire_on_rim import TireOnRim, cavity_pressure
 
 def test_every_setting_has_a_unit_a_validity_and_a_source():
     rows = st.describe()
-    assert len(rows) == 19
+    assert len(rows) == 23        # 19 + the four of ViscoelasticSettings
     for name, default, unit, valid, source in rows:
         assert unit and valid and len(source) > 10, name
 
@@ -28,6 +28,8 @@ def test_every_setting_has_a_unit_a_validity_and_a_source():
     (lambda: FrictionSettings(model="coulomb"), r"friction model 'coulomb' is not one of brush, viscous"),
     (lambda: FrictionSettings(tread_stiffness=float("nan")), r"tread stiffness = nan must be finite and > 0"),
     (lambda: PressureSettings(-1.0), r"inflation pressure = -1.0 must be finite and >= 0 \[Pa\]"),
+    (lambda: Settings().with_(**{"viscoelastic.loss_factor": 1.2}), r"loss factor = 1.2 must be below 1"),
+    (lambda: Settings().with_(**{"viscoelastic.band_high": 0.5}), r"band \[1.0, 0.5\] Hz must have band_low"),
     (lambda: SolverSettings(dt=0.0), r"internal step dt = 0.0 must be finite and > 0 \[s\]"),
     (lambda: SolverSettings(max_halvings=-1), r"max_halvings = -1 must be an integer >= 0"),
     (lambda: SolverSettings(rim_extrapolation="first"), r"rim extrapolation 'first' is not one of second, end"),

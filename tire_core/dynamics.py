@@ -26,7 +26,7 @@ from numba import njit
 from .assembly import DofMap
 from .constraints import Constraints
 from .director import nodal_bases, update_directors
-from .element import element_strains, shell_assemble, shell_force, strain_energy
+from .element import element_strains, section_energy, shell_assemble, shell_force, strain_energy
 from .errors import ConvergenceError, ModelError
 from .linsolve import LinearSolver
 from .mass import MassMatrix
@@ -44,6 +44,7 @@ class DynamicState:
     T: np.ndarray = None   # (nn, 3, 2) nodal bases orthogonal to D
     H: np.ndarray = None   # (k, 3) state of the loads (brush friction: tread deflections [m]); None: zero
     carry: "StepCarry" = None   # what the step that returned this state leaves to the next one
+    Z: np.ndarray = None   # (branches, ne, NF) strains of the viscoelastic branches (tire_core.viscoelastic); None: zero
 
     def __post_init__(self):
         if self.T is None:
@@ -53,7 +54,7 @@ class DynamicState:
         """A copy without the ``carry``: a copy is the start of a new motion (callers
         copy a state to change it), and a step from it starts afresh."""
         return DynamicState(self.t, self.X.copy(), self.D.copy(), self.V.copy(), self.W.copy(), self.T.copy(),
-                            None if self.H is None else self.H.copy())
+                            None if self.H is None else self.H.copy(), None, None if self.Z is None else self.Z.copy())
 
     @classmethod
     def at_rest(cls, model, X=None, D=None, t=0.0):
@@ -93,6 +94,9 @@ class StepStart:
     H: np.ndarray       # (k, 3) state of the loads
     dt: float           # step [s]
     lam: float          # load factor at the midpoint time
+    Z: np.ndarray = None        # (branches, ne, NF) viscoelastic branch strains at the start, or None
+    visc: float = 0.0           # the weight of the end strains added to 1/2: Kelvin-Voigt's beta/dt and the branches'
+    offset: np.ndarray = None   # (ne, NF) the branches' constant part of the blended strains, or None
 
 
 @dataclass
@@ -116,6 +120,8 @@ class StepInfo:
     status: str = ""                # Newton's stop (tire_core.newton: converged, round-off floor, ...)
     loads: dict = None              # what the loads did at the converged iterate, by load name
                                     # (the contact: tire_core.contact.ContactStats)
+    dissipation: float = 0.0        # energy dissipated by the material damping over the step [J]
+                                    # (0 unless the integrator's track_dissipation)
 
 
 class Motion(ABC):
@@ -155,7 +161,19 @@ class MidpointIntegrator:
         Kelvin-Voigt material damping time beta [s]: the stress is ``D (E + beta dE/dt)``,
         with dE/dt = (E_{n+1} - E_n)/dt over a step, so the step dissipates exactly
         ``beta/dt dE.D.dE >= 0``.  Stiffness-proportional (Rayleigh beta) damping of the
-        shell's strains; 0 (default) keeps the scheme conservative.
+        shell's strains; 0 (default) keeps the scheme conservative.  Its loss factor
+        ``beta omega`` grows with frequency.
+    viscoelastic : Prony, optional
+        Viscoelastic branches on the section stiffness (:mod:`tire_core.viscoelastic`):
+        a loss factor that can be held constant over a band of frequencies, the relaxed
+        stiffness that of the section.  Each step dissipates exactly
+        ``sum_k g_k dt / tau_k zm_k.D.zm_k >= 0``; the branches' strains are part of the
+        state (:attr:`DynamicState.Z`) and their stored energy part of
+        :meth:`total_energy`.
+    track_dissipation : bool
+        Evaluate the energy each step dissipates by the material damping
+        (:attr:`StepInfo.dissipation`; default True).  It costs an energy evaluation per
+        branch and step (a fifth of a residual with ten branches); False leaves it 0.
     reuse : bool
         Reuse the factorized Jacobian while the residual falls by at least ``contraction``
         per iteration (a modified Newton), refresh it otherwise.
@@ -206,8 +224,10 @@ class MidpointIntegrator:
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
                  reuse=True, contraction=0.7, load_factor=None, damping=0.0, predictor="chord",
                  broyden=True, broyden_memory=10, linear_solver=None, linear_precision="single",
-                 line_search=None):
+                 line_search=None, viscoelastic=None, track_dissipation=True):
         self.model = model
+        self.prony = viscoelastic
+        self.track_dissipation = bool(track_dissipation)
         self.broyden, self.broyden_memory = bool(broyden), int(broyden_memory)
         if predictor not in ("chord", "velocity"):
             raise ModelError(f"predictor {predictor!r} must be 'chord' or 'velocity'")
@@ -243,10 +263,19 @@ class MidpointIntegrator:
 
     # -- energy and momenta --------------------------------------------------------
     def total_energy(self, state):
-        """Kinetic + strain energy + the potential of the loads (e.g. -p V) [J]."""
+        """Kinetic + strain energy + the potential of the loads (e.g. -p V) + the energy
+        stored in the viscoelastic branches [J]."""
         T, W = self.energy(state)
         V = 0.0 if self.loads is None else self.loads.potential(state.X, self.load_factor(state.t))
-        return T + W + V
+        return T + W + V + self.branch_energy(state)
+
+    def branch_energy(self, state):
+        """Energy stored in the springs of the viscoelastic branches,
+        ``sum_k g_k 1/2 z_k.D.z_k`` [J] (0 without them)."""
+        if self.prony is None or state.Z is None:
+            return 0.0
+        m = self.model
+        return float(sum(g * section_energy(z, m.Dw) for g, z in zip(self.prony.moduli, state.Z)))
 
     def energy(self, state):
         """Kinetic and strain energy [J]."""
@@ -293,10 +322,27 @@ class MidpointIntegrator:
         W1 = 2.0 * (x.D - start.D) / dt - start.W
         V1[self.held_trans] = 0.0
         W1[self.held_dir] = 0.0
+        Z1, lost = self._dissipation(start, ev.E1)
         new = DynamicState(t1, x.X, x.D, V1, W1, x.T, ev.H1 if self.n_history else None,
-                           StepCarry(start.V, start.W, ev.E1))
+                           StepCarry(start.V, start.W, ev.E1), Z1)
         return new, StepInfo(True, nr.iterations, nr.factorizations, nr.residuals, nr.message, ev.r6, nr.status,
-                             ev.report)
+                             ev.report, lost)
+
+    def _dissipation(self, start, E1):
+        """The branch strains at the step's end and the energy the damping dissipated over
+        the step: Kelvin-Voigt's ``beta/dt dE.D.dE`` and the branches'
+        ``sum_k g_k dt/tau_k zm_k.D.zm_k`` (each a sum of ``2 x 1/2 s.D.s``)."""
+        dt, Dw = start.dt, self.model.Dw
+        lost = 0.0
+        if self.damping > 0.0 and self.track_dissipation:
+            lost += 2.0 * self.damping / dt * section_energy(E1 - start.E, Dw)
+        if self.prony is None:
+            return None, lost
+        Z1 = self.prony.update(start.Z, start.E, E1, dt)
+        if self.track_dissipation:
+            for g, tau, z0, z1 in zip(self.prony.moduli, self.prony.times, start.Z, Z1):
+                lost += 2.0 * g * dt / tau * section_energy(0.5 * (z0 + z1), Dw)
+        return Z1, lost
 
     def _start(self, state, dt):
         """The :class:`StepStart` of a step of ``dt`` from ``state``."""
@@ -308,7 +354,17 @@ class MidpointIntegrator:
         H0 = np.zeros((nh, 3)) if state.H is None else state.H
         if H0.shape != (nh, 3):
             raise ModelError(f"the state carries load history of shape {H0.shape}, the loads need ({nh}, 3)")
-        return StepStart(state.X, state.D, state.V, state.W, E0, H0, dt, self.load_factor(state.t + 0.5 * dt))
+        visc, Z0, off = self.damping / dt, None, None
+        if self.prony is not None:
+            shape = (self.prony.size,) + E0.shape
+            Z0 = np.zeros(shape) if state.Z is None else state.Z
+            if Z0.shape != shape:
+                raise ModelError(f"the state carries viscoelastic branch strains of shape {Z0.shape}, the "
+                                 f"integrator's {self.prony.size} branches need {shape}")
+            visc += self.prony.step_weights(dt)[0]
+            off = self.prony.offset(Z0, dt)
+        return StepStart(state.X, state.D, state.V, state.W, E0, H0, dt, self.load_factor(state.t + 0.5 * dt), Z0,
+                         visc, off)
 
     def _predict(self, state, dt, chord):
         """Start of Newton's iteration: constant velocity -- the mean velocity of the
@@ -360,11 +416,11 @@ class MidpointIntegrator:
         noise = np.zeros(1)
         want_noise = noise_est is None
         if want_tangent:
-            shell_assemble((Xm, Dm, Tm), (x.X, x.D, x.T), (m.conn, m.s0, m.Dw), start.E, 0.5, self.damping / dt,
-                           pos, f6, data, noise, True, False, m.colors)
+            shell_assemble((Xm, Dm, Tm), (x.X, x.D, x.T), (m.conn, m.s0, m.Dw), start.E, 0.5, start.visc,
+                           pos, f6, data, noise, True, False, m.colors, start.offset)
         else:       # the same force, to round-off, without the tangent work
-            shell_force((Xm, Dm), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5, self.damping / dt, f6, noise,
-                        False, want_noise, np.zeros((0, 0)) if E1 is None else E1, m.colors)
+            shell_force((Xm, Dm), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5, start.visc, f6, noise,
+                        False, want_noise, np.zeros((0, 0)) if E1 is None else E1, m.colors, start.offset)
         V1 = 2.0 * (x.X - start.X) / dt - start.V
         W1 = 2.0 * (x.D - start.D) / dt - start.W
         inertia = self.mass.times((V1 - start.V) / dt, (W1 - start.W) / dt)
@@ -394,7 +450,7 @@ class MidpointIntegrator:
         # (every argument given: numba does not cache a specialisation for an omitted
         # array default, and would compile it anew in each process, 2 s)
         shell_force((0.5 * (start.X + x.X), 0.5 * (start.D + x.D)), (x.X, x.D), (m.conn, m.s0, m.Dw), start.E, 0.5,
-                    self.damping / start.dt, np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)), m.colors)
+                    start.visc, np.zeros((m.n_nodes, 6)), noise, False, True, np.zeros((0, 0)), m.colors, start.offset)
         return float(np.hypot(np.sqrt(noise[0]), self._inertia_noise(x.X, x.D, start.dt)))
 
     def _inertia_noise(self, X1, D1, dt):

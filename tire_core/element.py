@@ -271,6 +271,22 @@ def strain_energy(X, D, conn, s0, Dw):
 
 
 @njit(cache=True)
+def section_energy(s, Dw):
+    """``sum_e 1/2 s_e.D_e.s_e`` [J] of strains s (ne, NF) with the section stiffness Dw
+    (ne, N_GP, 8, 8), summed in element order: the strain energy of strains s (those of
+    :func:`element_strains` give :func:`strain_energy`)."""
+    ne = s.shape[0]
+    S = np.empty(NF)
+    se = np.empty(NF)
+    W = 0.0
+    for e in range(ne):
+        for k in range(NF):
+            se[k] = s[e, k]
+        W += _stresses(se, Dw[e], S)
+    return W
+
+
+@njit(cache=True)
 def element_force_tangent(Xe, s0e, Dwe):
     """Internal force and exact tangent of one element in its 24 unconstrained unknowns.
 
@@ -411,12 +427,15 @@ def _element_strains(X, D, nodes, s0e, Xe, kin, s):
 
 
 @njit(cache=True)
-def _midpoint_stresses(XL, DL, nodes, s, s_prev_e, w, Dwe, S, Xe, kinL):
+def _midpoint_stresses(XL, DL, nodes, s, s_prev_e, w, off_e, Dwe, S, Xe, kinL):
     """The midpoint rule's stresses and left kinematics of one element: the strains s
-    blended in place to ``w s + (1 - w) s_prev`` (w = a + visc, :func:`shell_assemble`),
-    their stresses S, and the kinematic vectors kinL at the configuration (XL, DL) of the
-    strain gradients."""
+    blended in place to ``w s + (1 - w) s_prev + off`` (w = a + visc,
+    :func:`shell_assemble`; off_e (NF,) or empty for none), their stresses S, and the
+    kinematic vectors kinL at the configuration (XL, DL) of the strain gradients."""
     _blend(s, s_prev_e, w, 1.0 - w)
+    if off_e.shape[0] > 0:
+        for k in range(NF):
+            s[k] += off_e[k]
     _stresses(s, Dwe, S)
     _gather(XL, DL, nodes, Xe)
     _kinematics(Xe, kinL)
@@ -427,14 +446,16 @@ def _force_chunk(order, span, L, R, ref, mid, f6, wants, s_out, We, Ne):
     """The elements ``order[lo:hi]``, span = (lo, hi), of :func:`shell_force`: the force
     into f6, the energy and the squared round-off size of each element into We[e], Ne[e]
     (when wanted: wants = (want_energy, want_noise)), its strains at q_R into s_out[e]
-    (when s_out is not empty); mid = (s_prev, a, visc)."""
+    (when s_out is not empty); mid = (s_prev, a, visc, offset)."""
     lo, hi = span
     XL, DL = L
     XR, DR = R
     conn, s0, Dw = ref
-    s_prev, a, visc = mid
+    s_prev, a, visc, off = mid
     want_energy, want_noise = wants
     keep = s_out.shape[0] == conn.shape[0]
+    has_off = off.shape[0] == conn.shape[0]
+    none = np.empty(0)
     Xe = np.empty((8, 3))
     s = np.empty(NF)
     S = np.empty(NF)
@@ -449,7 +470,7 @@ def _force_chunk(order, span, L, R, ref, mid, f6, wants, s_out, We, Ne):
                 s_out[e, k] = s[k]
         if want_energy:
             We[e] = _stresses(s, Dw[e], S)
-        _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kin)
+        _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, off[e] if has_off else none, Dw[e], S, Xe, kin)
         if want_noise:
             Ne[e] = (2.2e-16 * _force_noise(kin, s, s0[e], Dw[e])) ** 2
         _add_force(kin, S, nodes, P, f6)
@@ -473,7 +494,7 @@ def _force_sums(We, Ne, wants, noise):
 @njit(cache=True)
 def _shell_force_1(L, R, ref, colors, mid, f6, noise, wants, s_out):
     """:func:`shell_force` on one thread: the elements in the colours' order, as
-    :func:`_shell_force` takes them (mid = (s_prev, a, visc), wants = (want_energy,
+    :func:`_shell_force` takes them (mid = (s_prev, a, visc, offset), wants = (want_energy,
     want_noise))."""
     ne = ref[0].shape[0]
     We = np.empty(ne if wants[0] else 0)
@@ -503,7 +524,12 @@ def _shell_force(L, R, ref, split, mid, f6, noise, wants, s_out):
     return _force_sums(We, Ne, wants, noise)
 
 
-def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out, colors=None):
+def _offset(offset):
+    """The offset of the blended strains as the kernels take it: (ne, NF), or (0, NF)."""
+    return np.zeros((0, NF)) if offset is None else np.ascontiguousarray(offset, float)
+
+
+def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, s_out, colors=None, offset=None):
     """The force-only path of :func:`shell_assemble` with ``same = False`` (the midpoint
     rule's residual): the same force, energy and round-off size bit for bit, without the
     tangent work and with no allocation per element.
@@ -512,6 +538,7 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     ----------
     L, R : (X, D) the configurations of the strain gradients and of the strains
     ref, s_prev, a, visc, f6, noise, colors : as for :func:`shell_assemble`
+    offset : as for :func:`shell_assemble`
     want_energy : bool, False: return 0 (the strain energy is not evaluated)
     want_noise : bool, False: the round-off size is not added to ``noise`` (the Newton
         loop estimates it once per step)
@@ -524,7 +551,7 @@ def shell_force(L, R, ref, s_prev, a, visc, f6, noise, want_energy, want_noise, 
     """
     if colors is None:
         colors = greedy_colors(ref[0], RUN)
-    n, mid, wants = threads(), (s_prev, a, visc), (bool(want_energy), bool(want_noise))
+    n, mid, wants = threads(), (s_prev, a, visc, _offset(offset)), (bool(want_energy), bool(want_noise))
     if n == 1:
         return _shell_force_1(L, R, ref, colors, mid, f6, noise, wants, s_out)
     return _shell_force(L, R, ref, (colors, n), mid, f6, noise, wants, s_out)
@@ -596,15 +623,17 @@ def _geometric_tangent(S, a, nodes, TL, TR, G, K):
 def _assemble_chunk(order, span, L, R, ref, mid, pos, out, wants, We, Ne):
     """The elements ``order[lo:hi]``, span = (lo, hi), of :func:`shell_assemble`: force
     into f6 and tangent into data, out = (f6, data), the energy and the squared round-off
-    size of each element into We[e], Ne[e]; mid = (s_prev, a, visc), wants =
+    size of each element into We[e], Ne[e]; mid = (s_prev, a, visc, offset), wants =
     (want_tangent, same)."""
     lo, hi = span
     XL, DL, TL = L
     XR, DR, TR = R
     conn, s0, Dw = ref
-    s_prev, a, visc = mid
+    s_prev, a, visc, off = mid
     f6, data = out
     want_tangent, same = wants
+    has_off = off.shape[0] == conn.shape[0]
+    none = np.empty(0)
     Xe = np.empty((8, 3))
     s = np.empty(NF)
     S = np.empty(NF)
@@ -620,7 +649,8 @@ def _assemble_chunk(order, span, L, R, ref, mid, pos, out, wants, We, Ne):
         We[e] = _stresses(s, Dw[e], S)
         kL = kin
         if not same:
-            _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, Dw[e], S, Xe, kinL)
+            _midpoint_stresses(XL, DL, nodes, s, s_prev[e], a + visc, off[e] if has_off else none, Dw[e], S, Xe,
+                               kinL)
             kL = kinL
         Ne[e] = (2.2e-16 * _force_noise(kL, s, s0[e], Dw[e])) ** 2
         _add_force(kL, S, nodes, P, f6)
@@ -677,7 +707,8 @@ def _shell_assemble(L, R, ref, split, mid, pos, out, noise, wants):
     return _assemble_sums(We, Ne, noise)
 
 
-def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangent, same, colors=None):
+def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangent, same, colors=None,
+                   offset=None):
     """Assemble internal force (6 unknowns per node) and the reduced tangent.
 
     One kernel for statics and for the modified midpoint rule (DESIGN.md points 1, 6):
@@ -705,6 +736,10 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     ref : (conn, s0, Dw): connectivity (ne, 4) int64, reference strains (ne, NF), section
         stiffness (ne, N_GP, 8, 8)
     s_prev : (ne, NF) strains E_prev (unused if a == 1);  a, visc : floats
+    offset : (ne, NF) or None: a constant added to the blended strains of each element,
+        ``E = a E(q_R) + (1 - a) E_prev + visc (E(q_R) - E_prev) + offset`` (the
+        viscoelastic branches' start strains, :mod:`tire_core.viscoelastic`, which also
+        add their weight to visc); None: zero
     pos : (ne, 20, 20) int64, index into ``data`` of each reduced element entry, -1 to drop
     f6 : (nn, 6) output, accumulated (caller zeroes it)
     data : (nnz,) output, accumulated (caller zeroes it)
@@ -727,7 +762,7 @@ def shell_assemble(L, R, ref, s_prev, a, visc, pos, f6, data, noise, want_tangen
     """
     if colors is None:
         colors = greedy_colors(ref[0], RUN)
-    n, mid, out, wants = threads(), (s_prev, a, visc), (f6, data), (bool(want_tangent), bool(same))
+    n, mid, out, wants = threads(), (s_prev, a, visc, _offset(offset)), (f6, data), (bool(want_tangent), bool(same))
     if n == 1:
         return _shell_assemble_1(L, R, ref, colors, mid, pos, out, noise, wants)
     return _shell_assemble(L, R, ref, (colors, n), mid, pos, out, noise, wants)

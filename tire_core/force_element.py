@@ -94,12 +94,17 @@ class TireForceElement(TireOnRim):
                              max_iter=sv.max_iterations, max_halvings=self.max_halvings,
                              friction_model=c.friction.model, tread_stiffness=c.friction.tread_stiffness,
                              rim_extrapolation=sv.rim_extrapolation)
+        ve = s.viscoelastic
+        if ve.loss_factor > 0:      # (only when on: the fingerprints of states without it stay as they were)
+            self.settings["viscoelastic"] = [ve.loss_factor, ve.band_low, ve.band_high, ve.terms_per_decade]
         m = self.model
         h = hashlib.sha256()
         for a in (m.X0, m.D0, m.conn, m.thickness):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(json.dumps(self.settings, sort_keys=True).encode())
         self.fingerprint = h.hexdigest()[:32]
+        # the FMU's steps need no energy ledger of the damping (a cost per step)
+        self.integrator.track_dissipation = False
         self.state = None
         self.outputs = None
         self.initial_position = None

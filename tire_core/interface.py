@@ -90,6 +90,10 @@ _PARAMETERS = [
         ("contact.tread_stiffness", REAL, "N/m3", "tangential stiffness of the tread per unit area, brush "
                                                   "friction law"),
         ("damping", REAL, "s", "Kelvin-Voigt material damping time of the shell"),
+        ("viscoelastic.loss_factor", REAL, "-", "rubber loss factor held constant over the band by a Prony series "
+                                                "on the section stiffness; 0 = off"),
+        ("viscoelastic.band_low", REAL, "Hz", "lower end of the band of the constant loss factor"),
+        ("viscoelastic.band_high", REAL, "Hz", "upper end of the band of the constant loss factor"),
         ("contact.penalty", REAL, "N/m3", "contact pressure per unit penetration"),
         ("contact.points_per_edge", INTEGER, "-", "contact points per element edge"),
         ("solver.dt", REAL, "s", "largest internal time step"),

@@ -21,6 +21,7 @@ The groups:
 * :class:`PressureSettings` -- the inflation pressure (one cavity semantics, stated there);
 * :class:`SolverSettings` -- the time stepping: step, Newton tolerance and limits, the
   plausibility limits of the rim inputs and how they are extrapolated;
+* :class:`ViscoelasticSettings` -- the rubber damping with a constant loss factor;
 * :class:`Settings` -- all of them, with the shell's damping and gravity: what
   :class:`~tire_core.tire_on_rim.TireOnRim` is made from;
 * :class:`MeshSettings` -- the resolution of the revolved mesh (:data:`TIRE_CORE_MESH`
@@ -33,6 +34,7 @@ import math
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 from .errors import ModelError
+from .viscoelastic import make_prony
 
 #: standard gravity [m/s^2] (ISO 80000-3)
 STANDARD_GRAVITY = 9.80665
@@ -173,6 +175,38 @@ class SolverSettings:
 
 
 @dataclass(frozen=True)
+class ViscoelasticSettings:
+    """Rubber damping with a loss factor that does not grow with frequency: a Prony
+    series on the section stiffness fitted to a constant loss factor over a band
+    (:mod:`tire_core.viscoelastic`), beside or instead of the Kelvin-Voigt ``damping``."""
+    loss_factor: float = _setting(0.0, "-", ">= 0",
+                                  "0 = off (the default until the calibration of issue 16); tread and sidewall "
+                                  "compounds have tan delta 0.1-0.25 at 10-100 Hz (e.g. Gent, Engineering with "
+                                  "Rubber, 3rd ed., 2012, ch. 4); it must be below 1", "loss factor")
+    band_low: float = _setting(1.0, "Hz", "> 0",
+                               "a rolling tire's strain cycle is once a revolution: 2.7 Hz at 5 m/s", "band_low")
+    band_high: float = _setting(2000.0, "Hz", "> 0",
+                                "the cleat's edges pass a point of the tread in about 0.5 ms at 20 km/h",
+                                "band_high")
+    terms_per_decade: int = _setting(2, "-", "int >= 1",
+                                     "relaxation times per decade of frequency: 2 hold the loss factor within 5 % "
+                                     "across the band (tests/test_viscoelastic.py)", "terms_per_decade")
+
+    def __post_init__(self):
+        _check("viscoelastic", self)
+        if self.loss_factor >= 1.0:
+            raise ModelError(f"viscoelastic loss factor = {self.loss_factor!r} must be below 1 (rubber: 0.05-0.3) "
+                             f"(setting viscoelastic.loss_factor)")
+        if self.band_high <= self.band_low:
+            raise ModelError(f"viscoelastic band [{self.band_low!r}, {self.band_high!r}] Hz must have band_low < "
+                             f"band_high (settings viscoelastic.band_low, viscoelastic.band_high)")
+
+    def prony(self):
+        """The :class:`~tire_core.viscoelastic.Prony` series, or None when off."""
+        return make_prony(self.loss_factor, self.band_low, self.band_high, self.terms_per_decade)
+
+
+@dataclass(frozen=True)
 class Settings:
     """Everything a :class:`~tire_core.tire_on_rim.TireOnRim` is made from, but the tire
     and the road."""
@@ -182,6 +216,7 @@ class Settings:
     damping: float = _setting(1.5e-4, "s", ">= 0",
                               "Kelvin-Voigt damping time: rubber loss factors 0.1-0.2; beta omega / 2 = 0.05 at "
                               "100 Hz, the first belt modes, so the ringing after a cleat decays in a few periods", "damping time")
+    viscoelastic: ViscoelasticSettings = _group(ViscoelasticSettings)
     gravity: float = _setting(STANDARD_GRAVITY, "m/s^2", ">= 0",
                               "on the tire's own mass along -Z, ISO 80000-3 standard gravity; 0 switches it off", "gravity")
 
@@ -235,6 +270,9 @@ FMU_NAMES = {
     "contact.penalty": "contact.penalty",
     "contact.points_per_edge": "contact.points_per_edge",
     "damping": "damping",
+    "viscoelastic.loss_factor": "viscoelastic.loss_factor",
+    "viscoelastic.band_low": "viscoelastic.band_low",
+    "viscoelastic.band_high": "viscoelastic.band_high",
     "solver.dt": "solver.dt",
     "solver.rtol": "solver.rtol",
     "solver.max_iterations": "solver.max_iterations",

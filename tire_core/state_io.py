@@ -29,8 +29,9 @@ from .errors import ModelError
 from .rim import RimMotion
 
 _MAGIC = b"SHELLTIRE-STATE\x00"
-#: 4: one framing with a sha256 (3 had no checksum, and the FMU wrapped it in its own framing)
-_FORMAT = 4
+#: 5: with the viscoelastic branch strains Z (4: one framing with a sha256; 3 had no
+#: checksum, and the FMU wrapped it in its own framing)
+_FORMAT = 5
 _DIGEST = 32
 #: largest deviation from unit length (and from orthogonality) accepted for the directors
 #: and nodal bases: they are rotated, never rescaled, so they stay unit to round-off
@@ -46,7 +47,9 @@ class ForceElementState:
     fingerprint: str = ""
 
 
-_ARRAYS = ("X", "D", "V", "W", "T", "H", "R")     # R: the rim trajectory (RimMotion.get_state)
+# R: the rim trajectory (RimMotion.get_state); Z: the viscoelastic branch strains
+# (branches, ne, NF), (0, 0, 0) without them
+_ARRAYS = ("X", "D", "V", "W", "T", "H", "R", "Z")
 _RESERVED = ("format", "solver", "t", "fingerprint", "outputs", "arrays")
 
 
@@ -74,7 +77,8 @@ def encode(state=None, extra=None):
     if state is not None:
         d = state.dynamic
         H = np.zeros((0, 3)) if d.H is None else d.H
-        data = {"X": d.X, "D": d.D, "V": d.V, "W": d.W, "T": d.T, "H": H, "R": state.rim}
+        Z = np.zeros((0, 0, 0)) if d.Z is None else d.Z
+        data = {"X": d.X, "D": d.D, "V": d.V, "W": d.W, "T": d.T, "H": H, "R": state.rim, "Z": Z}
         arrays = [np.ascontiguousarray(data[k], "<f8") for k in _ARRAYS]
         header.update(t=float(d.t), fingerprint=state.fingerprint,
                       outputs={k: (v.tolist() if isinstance(v, np.ndarray) else v)
@@ -157,7 +161,9 @@ def decode(blob, n_nodes=None):
         raise ModelError(f"ShellTire state time t = {t!r} is not finite")
     outputs = _check_outputs(outputs)
     H = arrays["H"]
-    dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"], H if H.size else None)
+    Z = arrays["Z"]
+    dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"], H if H.size else None,
+                       None, Z if Z.size else None)
     return ForceElementState(dyn, arrays["R"], outputs, fp), extra
 
 
@@ -207,7 +213,8 @@ def _first_bad(name, a, bad):
 def _check_arrays(arrays, n_nodes):
     nn = arrays["X"].shape[0] if arrays["X"].ndim == 2 else -1
     want = {"X": (nn, 3), "D": (nn, 3), "V": (nn, 3), "W": (nn, 3), "T": (nn, 3, 2),
-            "H": (arrays["H"].shape[0] if arrays["H"].ndim == 2 else -1, 3), "R": (RimMotion.STATE_SIZE,)}
+            "H": (arrays["H"].shape[0] if arrays["H"].ndim == 2 else -1, 3), "R": (RimMotion.STATE_SIZE,),
+            "Z": arrays["Z"].shape if arrays["Z"].ndim == 3 else (-1, -1, -1)}
     for k in _ARRAYS:
         if arrays[k].shape != want[k]:
             what = (f"the rim trajectory of this version has RimMotion.STATE_SIZE = {RimMotion.STATE_SIZE} numbers"

@@ -139,7 +139,8 @@ class TireOnRim:
         if self._integrator is None:
             s = self.config
             self._integrator = MidpointIntegrator(self.model, loads=self.loads, motion=self.rim, damping=s.damping,
-                                                  rtol=s.solver.rtol, max_iter=s.solver.max_iterations)
+                                                  rtol=s.solver.rtol, max_iter=s.solver.max_iterations,
+                                                  viscoelastic=s.viscoelastic.prony())
         return self._integrator
 
     @property
