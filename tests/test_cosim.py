@@ -136,22 +136,32 @@ def test_a_discarded_step_is_retried_in_halves(fmu_file):
     tire.close()
 
 
-def test_fmu_cleat_run_agrees_with_the_monolithic_reference(cleat_1ms):
+def test_fmu_cleat_run_agrees_with_the_monolithic_reference(fmu_file, cleat_1ms):
     """The same quarter vehicle with the solver called directly and coupled tightly
-    (exchange at every internal step of the FMU's, solver.dt = 0.2 ms, iterated to 1e-6
-    of the weight): peak Fz and the Fx swing of the FMU run at H = 1 ms agree within 3 %
-    (the GS coupling error estimate above, plus the FMU run's start-of-step
-    factorization policy, which changes Newton iterates only within the tolerance)."""
-    ref = sc.cleat(20.0, direct=True, step=COSIM_SETTINGS.solver.dt, iterate=True, **CLEAT)
-    ref_master_tol = 1e-6
-    assert ref_master_tol <= 1e-6
+    (exchange at every internal step of the FMU's: H / ceil(H / solver.dt), 1/3 ms at
+    H = 1 ms and solver.dt = 0.4 ms, iterated to 1e-6 of the weight) against the FMU run
+    coupled by Gauss-Seidel with extrapolation at H = 1 ms and 0.5 ms.  Peak Fz agrees
+    within 3 % at 1 ms.  The Fx swing is the tread's response to the cleat's edges,
+    which rises over the cleat's crossing, T = 20 mm / 5.6 m/s = 3.6 ms, not over the
+    patch's: the second-order coupling error (H/T)^2 is then 8 % of the swing at 1 ms,
+    and the swing is held to 5 % there; halving H must shrink the difference at least
+    fourfold, to within 1.5 % (second order; measured at 4e-4 s: 3.4 % and 0.5 %), so
+    what is left is the coupling's, not the solver's (whose start-of-step factorization
+    policy changes Newton iterates only within the tolerance)."""
+    H = 1e-3
+    ref = sc.cleat(20.0, direct=True, step=H / np.ceil(H / COSIM_SETTINGS.solver.dt - 1e-9), iterate=True, **CLEAT)
+    half = sc.cleat(20.0, fmu=fmu_file, step=H / 2, **CLEAT)
     a, b = cleat_1ms.summary, ref.summary
     print(f"FMU: peak Fz {a['peak Fz [N]']:.1f} N, Fx {a['Fx range [N]']}; monolithic: peak Fz "
           f"{b['peak Fz [N]']:.1f} N, Fx {b['Fx range [N]']}; wall {a['run wall [s]']:.1f} s vs {b['run wall [s]']:.1f} s")
     assert a["peak Fz [N]"] == pytest.approx(b["peak Fz [N]"], rel=0.03)
-    swing_a = a["Fx range [N]"][1] - a["Fx range [N]"][0]
-    swing_b = b["Fx range [N]"][1] - b["Fx range [N]"][0]
-    assert swing_a == pytest.approx(swing_b, rel=0.03)
+
+    def swing(r):
+        lo, hi = r.summary["Fx range [N]"]
+        return hi - lo
+    e1, e2 = abs(swing(cleat_1ms) / swing(ref) - 1), abs(swing(half) / swing(ref) - 1)
+    print(f"Fx swing off the monolithic run by {e1:.2%} at H = 1 ms, {e2:.2%} at 0.5 ms")
+    assert e1 < 0.05 and e2 < 0.015 and e2 < 0.25 * e1 + 1e-3
 
 
 def test_iterated_coupling_rolls_the_fmu_back_and_converges(fmu_file):

@@ -327,6 +327,8 @@ def describe(obj=None, prefix=""):
 
 #: the FMU's and the co-simulation's settings: the defaults but for the contact points
 #: (8 per edge, 2.3 mm apart on :data:`COSIM_MESH`: the cleat's Fx needs points at most
-#: about 3 mm apart) and the internal step (2e-4 s: against 1e-4 s it moved Fx by 0.4 %
-#: of its range on 128 x 12 and cost 0.7 times as much)
-COSIM_SETTINGS = Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 2e-4})
+#: about 3 mm apart) and the internal step (4e-4 s, three substeps of a 1 ms
+#: communication step: on the free-spin cleat of bench/bench_fmu_cleat.py at c9268a2 it
+#: gave Fz 2.4 % and Fx 6.2 % against the 256 x 24 reference, where 2e-4 s gave 2.2 % and
+#: 5.6 % at 1.3 times the cost, and 5e-4 s 2.8 % and 6.9 %, too near the 3 % of Fz)
+COSIM_SETTINGS = Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 4e-4})
