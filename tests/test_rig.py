@@ -79,6 +79,54 @@ def test_power_balance_of_free_rolling_closes(medium):
     assert rr.fx_settling.settled
 
 
+def test_power_balance_closes_with_the_viscoelastic_law():
+    # the Prony branches instead of Kelvin-Voigt: the ledger takes the integrator's own
+    # dissipation (StepInfo.dissipation) and the branches' springs as stored energy
+    from tire_core.rig import RigSettings
+    from tire_core.rolling import ROLLING_SETTINGS
+    base = ROLLING_SETTINGS.with_(**{"viscoelastic.loss_factor": 0.1, "damping": 0.0})
+    rr = rolling_resistance(Rig(None, (32, 8), settings=RigSettings(base=base)), load=4000.0, speed=10.0,
+                            distance=1.0)
+    assert rr.damping_law["viscoelastic loss factor"] == 0.1 and rr.damping_law["Kelvin-Voigt damping time [s]"] == 0
+    assert abs(rr.closure) < 1e-8 * rr.w_rim                  # 2e-15 of it measured
+    assert rr.d_damping > 0 and rr.d_contact > 0 and rr.w_rim > 0
+    assert rr.branch_change != 0.0                             # the branches store energy, in stored_change
+    assert abs(rr.stored_change) < 0.15 * (rr.d_damping + rr.d_contact)
+    assert rr.rrc_force > 0 and rr.rrc_power > 0
+    assert rr.agreement < 0.08, (rr.rrc_force, rr.rrc_power)   # 3.7 % measured on 32 x 8
+    assert rr.fx_settling.settled and rr.halved_steps == 0
+
+
+def test_ledger_books_every_substep_of_a_halved_step(coarse):
+    # run() hands the callback the info of a halved step's last substep only; the ledger
+    # records the integrator's substeps itself, so its balance still closes
+    from tire_core.dynamics import StepInfo
+    from tire_core.rig import EnergyLedger
+    from tire_core.rolling import RollingSetup, run
+    settings = coarse.config.settings(2.5e5).with_(**{"viscoelastic.loss_factor": 0.1})
+    s = RollingSetup(coarse.tire, coarse.deflection_at(2.5e5, 3000.0), 10.0, 0.0, settings=settings, spin="free")
+    inner, calls = s.integrator.step, [0]
+
+    def flaky(state, dt):           # every third try of a full step fails: it is halved
+        calls[0] += 1
+        if dt > 1.5e-4 and calls[0] % 3 == 0:
+            return None, StepInfo(False, 0, 0, reason="refused by the test")
+        return inner(state, dt)
+
+    s.integrator.step = flaky
+    ledger = EnergyLedger(s)
+    ledger.mark("start", s.state)
+    run(s, 30 * 2e-4, dt=2e-4, callback=ledger)
+    ledger.mark("end", s.state)
+    ledger.detach()
+    assert s.integrator.step is flaky
+    (_, e0, ub0, up0, _), (_, e1, ub1, up1, _) = ledger.marks["start"], ledger.marks["end"]
+    assert max(ledger.substeps) == 2 and sum(n > 1 for n in ledger.substeps) > 10
+    w_rim = sum(ledger.w_rim)
+    closure = w_rim + sum(ledger.w_error) - ((e1 - e0) + sum(ledger.d_damp) - sum(ledger.w_contact))
+    assert abs(closure) < 1e-8 * w_rim, closure               # 0.39 w_rim booking the last substep only
+
+
 def test_kx_has_the_sign_of_slip_and_short_runs_are_flagged(medium):
     x = kx(medium, load=4000.0, speed=10.0, slips=(-0.01, 0.01), distance=0.8)
     assert x.fx[0] < 0 < x.fx[1]                                # braking pulls back, driving pushes

@@ -9,9 +9,13 @@ of -p V, :mod:`tire_core.pressure`)::
 
     sum_nodes r6 . dq = dKE + dW_strain + dV_pressure + D_damping - W_contact
 
-with ``D_damping = beta/dt dE . C . dE >= 0`` the Kelvin-Voigt dissipation of the step
-(:class:`~tire_core.dynamics.MidpointIntegrator`) and W_contact the work of the road's
-penalty and friction forces on the tire.  The bead rows of r6 are the rim's force on
+with ``D_damping >= 0`` the material damping's dissipation over the step, as the
+integrator accounts it (:attr:`~tire_core.dynamics.StepInfo.dissipation`): the
+Kelvin-Voigt ``beta/dt dE . C . dE`` and the viscoelastic branches'
+``sum_k g_k dt/tau_k zm_k . C . zm_k`` (:mod:`tire_core.viscoelastic`), whose springs'
+energy ``sum_k g_k 1/2 z_k . C . z_k`` is stored energy of the tire like the strain
+energy (:meth:`~tire_core.dynamics.MidpointIntegrator.total_energy`); and W_contact the
+work of the road's penalty and friction forces on the tire.  The bead rows of r6 are the rim's force on
 the tire, so their work is the rim's work W_rim (with the free-spin rig's corrector,
 which resets the bead velocities to the rim's spin, adding its jump of kinetic
 energy); the free rows are zero to the Newton tolerance, and their work is reported as
@@ -173,27 +177,53 @@ class EnergyLedger:
     of :func:`tire_core.rolling.run` (the module docstring gives the balance).
 
     Per step (lists): ``t``, the rim's work on the tire ``w_rim`` (bead reactions, plus
-    the free-spin corrector's jump of kinetic energy), the damping dissipation
-    ``d_damp``, the contact's work on the tire ``w_contact`` and the Newton error
-    ``w_error`` (the free rows' residual times the step), all [J].  :meth:`stored` gives
-    the tire's mechanical energy (kinetic, strain, -p V) and the contact's stored
-    energies at a state.
+    the free-spin corrector's jump of kinetic energy), the material damping's
+    dissipation ``d_damp``, the contact's work on the tire ``w_contact`` and the Newton
+    error ``w_error`` (the free rows' residual times the step), all [J]; ``substeps``,
+    the integrator steps each took (more than 1 where a step was halved).  :meth:`stored`
+    gives the tire's mechanical energy (kinetic, strain, -p V, the viscoelastic
+    branches' springs) and the contact's stored energies at a state.
+
+    The damping's dissipation is the integrator's own account of it,
+    :attr:`~tire_core.dynamics.StepInfo.dissipation` (Kelvin-Voigt and the viscoelastic
+    branches, :mod:`tire_core.viscoelastic`, exact for either law), so the ledger turns
+    the integrator's ``track_dissipation`` on.  A step that :func:`~tire_core.rolling.run`
+    hands to the callback may have been halved (:meth:`RollingSetup.step_to
+    <tire_core.rolling.RollingSetup.step_to>`), and then its ``info`` is that of the last
+    substep only: the ledger therefore records every converged integrator step itself
+    (it wraps ``setup.integrator.step``) and books each substep with its own reactions,
+    dissipation and contact force.
     """
 
     def __init__(self, setup):
         self.s = setup
-        m = setup.model
-        self.beta = float(setup.config.damping)
+        integ = setup.integrator
+        integ.track_dissipation = True
         self.prev = setup.state
-        self.bead = np.zeros(m.n_nodes, bool)
+        self.bead = np.zeros(setup.model.n_nodes, bool)
         self.bead[setup.tire.bead] = True
         self.ground = float(setup.ground)
-        self.t, self.w_rim, self.d_damp, self.w_contact, self.w_error = [], [], [], [], []
+        self.t, self.w_rim, self.d_damp, self.w_contact, self.w_error, self.substeps = [], [], [], [], [], []
         self.marks = {}
+        self._pending = []
+        inner = integ.step
+
+        def step(state, dt):
+            new, info = inner(state, dt)
+            if new is not None:
+                self._pending.append((state, new, info))
+            return new, info
+
+        integ.step = step
+        self._inner = inner
+
+    def detach(self):
+        """Stop recording the integrator's steps (restore its ``step``)."""
+        self.s.integrator.step = self._inner
 
     def stored(self, state):
-        """Energies at a state [J]: (tire: kinetic + strain + pressure potential, tread
-        springs, normal penalty)."""
+        """Energies at a state [J]: (tire: kinetic + strain + pressure potential + the
+        viscoelastic branches, tread springs, normal penalty, the branches alone)."""
         s = self.s
         e_tire = s.integrator.total_energy(state)
         c = s.contact
@@ -203,45 +233,47 @@ class EnergyLedger:
         *_, g_el, w = contact_grid(s.tire, c, state.X, state.D, self.ground)
         on = g_el < 0
         u_pen = 0.5 * c.penalty * float(np.sum(w[on] * g_el[on] ** 2))
-        return e_tire, u_brush, u_pen
+        return e_tire, u_brush, u_pen, s.integrator.branch_energy(state)
 
     def mark(self, name, state):
         """Keep the stored energies at ``state`` under ``name`` (a window's ends)."""
         self.marks[name] = (float(state.t),) + self.stored(state)
 
-    def __call__(self, st, info):
-        s, p = self.s, self.prev
-        m = s.model
-        h = st.t - p.t
-        dX, dD = st.X - p.X, st.D - p.D
-        r6 = info.reaction
+    def _work(self, a, b, r6):
+        dX, dD = b.X - a.X, b.D - a.D
         work = np.sum(r6[:, :3] * dX, axis=1) + np.sum(r6[:, 3:] * dD, axis=1)
-        w_rim = float(work[self.bead].sum())
-        w_err = float(work[~self.bead].sum())
-        # the free-spin corrector sets the bead velocities to the rim's spin after the step
-        b = self.bead
+        fc = self.s.contact.force_step(self.s.model, a.X, a.D, b.X, b.D, 1.0, b.t - a.t, H0=a.H)
+        return float(work[self.bead].sum()), float(work[~self.bead].sum()), \
+            float(np.sum(fc[:, :3] * dX) + np.sum(fc[:, 3:] * dD))
+
+    def __call__(self, st, info):
+        p = self.prev
+        subs, self._pending = self._pending, []
+        if not subs or subs[-1][1] is not st:       # not recorded (the step was not the integrator's)
+            subs = [(p, st, info)]
+        w_rim = w_err = w_c = d_damp = 0.0
+        for a, b, inf in subs:
+            wr, we, wc = self._work(a, b, inf.reaction)
+            w_rim += wr
+            w_err += we
+            w_c += wc
+            d_damp += float(inf.dissipation)
+        # the free-spin corrector sets the bead velocities to the rim's spin after the
+        # (last sub)step: its jump of kinetic energy is the rim's work too
+        a = subs[-1][0]
+        h = st.t - a.t
+        bd = self.bead
         V_pre, W_pre = st.V.copy(), st.W.copy()
-        V_pre[b] = 2.0 * dX[b] / h - p.V[b]
-        W_pre[b] = 2.0 * dD[b] / h - p.W[b]
-        mass = s.mass
+        V_pre[bd] = 2.0 * (st.X[bd] - a.X[bd]) / h - a.V[bd]
+        W_pre[bd] = 2.0 * (st.D[bd] - a.D[bd]) / h - a.W[bd]
+        mass = self.s.mass
         w_rim += mass.kinetic_energy(st.V, st.W) - mass.kinetic_energy(V_pre, W_pre)
-        # Kelvin-Voigt: beta/h dE . C . dE
-        E1 = st.carry.E if st.carry is not None else None
-        E0 = p.carry.E if p.carry is not None else None
-        if E1 is None or E0 is None:
-            from ..element import element_strains
-            E1 = element_strains(st.X, st.D, m.conn, m.s0) if E1 is None else E1
-            E0 = element_strains(p.X, p.D, m.conn, m.s0) if E0 is None else E0
-        dE = (E1 - E0).reshape(m.n_elements, m.Dw.shape[1], -1)
-        d_damp = self.beta / h * float(np.einsum("egi,egij,egj->", dE, m.Dw, dE)) if self.beta > 0 else 0.0
-        # the contact's force over the step, from the step's start state of the tread
-        fc = s.contact.force_step(m, p.X, p.D, st.X, st.D, 1.0, h, H0=p.H)
-        w_c = float(np.sum(fc[:, :3] * dX) + np.sum(fc[:, 3:] * dD))
         self.t.append(float(st.t))
         self.w_rim.append(w_rim)
         self.d_damp.append(d_damp)
         self.w_contact.append(w_c)
         self.w_error.append(w_err)
+        self.substeps.append(len(subs))
         self.prev = st
 
 
@@ -261,9 +293,10 @@ class RollingResistanceResult:
     p_rim: float                    # mean -(F.v + M.omega) from the recorded rim loads [W]
     p_rim_fx: float                 # mean -Fx v [W]
     w_rim: float                    # the rim's work on the tire over the window (reactions) [J]
-    d_damping: float                # [J]
+    d_damping: float                # material damping (Kelvin-Voigt and viscoelastic branches) [J]
     d_contact: float                # -W_contact less the change of the contact's stored energy [J]
     stored_change: float            # change of the tire's mechanical energy over the window [J]
+                                    # (with the viscoelastic branches' springs)
     contact_stored_change: float    # change of the tread springs' and the penalty's energy [J]
     newton_error: float             # work of the free rows' residual over the window [J]
     closure: float                  # w_rim + newton_error - (stored + d_damping + d_contact + contact stored) [J]
@@ -271,6 +304,10 @@ class RollingResistanceResult:
     omega_settling: Settling = None
     settled: bool = False
     history: dict = field(default_factory=dict)
+    branch_change: float = 0.0      # change of the viscoelastic branches' stored energy (in stored_change) [J]
+    damping_law: dict = field(default_factory=dict)   # the material damping of the run
+    swing: dict = field(default_factory=dict)         # Fx, Fz, My over the window: peak to peak and RMS about the mean
+    halved_steps: int = 0           # steps of the window that the integrator halved
 
     @property
     def agreement(self):
@@ -289,9 +326,13 @@ class RollingResistanceResult:
                 "damping dissipation [W]": self.d_damping / T, "contact dissipation [W]": self.d_contact / T,
                 "rim power -(F.v + M.omega) [W]": self.p_rim, "rim power -Fx v [W]": self.p_rim_fx,
                 "rim work on the tire (bead reactions) [J]": self.w_rim,
+                "material damping": self.damping_law,
                 "change of the tire's energy [J]": self.stored_change,
+                "of which the viscoelastic branches' springs [J]": self.branch_change,
                 "change of the contact's stored energy [J]": self.contact_stored_change,
                 "Newton error work [J]": self.newton_error, "balance closure [J]": self.closure,
+                "halved steps in the window": self.halved_steps,
+                "swing over the window (peak to peak, RMS about the mean)": self.swing,
                 "Fx settling": self.fx_settling.to_dict("N"), "spin settling": self.omega_settling.to_dict("rad/s"),
                 "settled": self.settled}
 
@@ -330,11 +371,14 @@ def rolling_resistance(rig, load=ROLLING_LOAD, speed=ROLLING_SPEED, pressure=ROL
 
     if n0 == 0:
         ledger.mark("start", setup.state)
-    r = run(setup, n * dt, dt=dt, callback=callback, progress=progress)
+    try:
+        r = run(setup, n * dt, dt=dt, callback=callback, progress=progress)
+    finally:
+        ledger.detach()
     ledger.mark("end", setup.state)
     w = slice(n0, n)
-    t0, e0, ub0, up0 = ledger.marks["start"]
-    t1, e1, ub1, up1 = ledger.marks["end"]
+    t0, e0, ub0, up0, zb0 = ledger.marks["start"]
+    t1, e1, ub1, up1, zb1 = ledger.marks["end"]
     F, M = r.force[w], r.moment[w]
     fx, fz, my = float(F[:, 0].mean()), float(F[:, 2].mean()), float(M[:, 1].mean())
     om = r.omega[w]
@@ -360,7 +404,32 @@ def rolling_resistance(rig, load=ROLLING_LOAD, speed=ROLLING_SPEED, pressure=ROL
             "rim power on the tire [W]": np.array(ledger.w_rim) / dt}
     return RollingResistanceResult(float(load), float(speed), float(pressure), d, float(distance), (t0, t1), fx, fz,
                                    my, rrc_force, rrc_power, p_rim, float(np.mean(-F[:, 0] * speed)), w_rim, dd, dc,
-                                   e1 - e0, dstore_c, werr, closure, fs, ws, fs.settled and ws.settled, hist)
+                                   e1 - e0, dstore_c, werr, closure, fs, ws, fs.settled and ws.settled, hist,
+                                   zb1 - zb0, damping_law(setup.config), _swing(F, M),
+                                   int(np.sum(np.asarray(ledger.substeps[n0:]) > 1)))
+
+
+def damping_law(settings):
+    """The material damping of ``settings`` (for the JSON): Kelvin-Voigt's time and the
+    viscoelastic law's loss factor, band and branches."""
+    v = settings.viscoelastic
+    out = {"Kelvin-Voigt damping time [s]": float(settings.damping),
+           "viscoelastic loss factor": float(v.loss_factor)}
+    p = v.prony()
+    if p is not None:
+        out.update({"viscoelastic band [Hz]": [float(v.band_low), float(v.band_high)],
+                    "viscoelastic branches": p.size, "branch moduli (share of the section stiffness)": list(p.moduli),
+                    "branch relaxation times [s]": list(p.times),
+                    "dynamic stiffening at the band's top": float(p.storage_ratio(v.band_high))})
+    return out
+
+
+def _swing(F, M):
+    """Peak to peak and RMS about the mean of Fx, Fz [N] and My [N m] over a window."""
+    out = {}
+    for name, y in (("Fx [N]", F[:, 0]), ("Fz [N]", F[:, 2]), ("My [N m]", M[:, 1])):
+        out[name] = {"peak to peak": float(np.ptp(y)), "RMS": float(np.std(y))}
+    return out
 
 
 # -- 7. cleat ------------------------------------------------------------------------------
