@@ -162,3 +162,21 @@ def test_cli_writes_json_and_csv_for_a_users_tire(tmp_path):
     est = _belt_estimate(build_tire(str(user), None, 24, 6).definition, r["unloaded radius [m]"][0], 2.5e5)
     assert grow == pytest.approx(est, rel=0.15), (grow, est)
     assert grow < 0.7 * 11.4e-3
+
+
+def test_cli_runs_the_viscoelastic_law_and_records_it(tmp_path):
+    from tire_core.cli.rig import main, parser
+    out = tmp_path / "rig"
+    rc = main(["--mesh", "24x6", "--only", "radius", "--radius-pressures", "0,2.5e5", "--settings",
+               "damping=0,viscoelastic.band_low=2", "--loss-factor", "0.15", "--no-plots", "--out", str(out)])
+    assert rc == 0
+    doc = json.loads((out / "rig.json").read_text())
+    assert doc["rig settings"]["settings changed from the rolling defaults"] == {
+        "damping": 0.0, "viscoelastic.band_low": 2.0, "viscoelastic.loss_factor": 0.15}
+    law = doc["material damping"]
+    assert law["Kelvin-Voigt damping time [s]"] == 0.0 and law["viscoelastic loss factor"] == 0.15
+    assert law["viscoelastic band [Hz]"] == [2.0, 2000.0] and law["viscoelastic branches"] > 3
+    assert doc["solver settings (rolling and contact)"]["viscoelastic.loss_factor"] == 0.15
+    for bad in ("nosuch=1", "viscoelastic.loss_factor=1.5", "damping", "solver.max_halvings=x"):
+        with pytest.raises(SystemExit):
+            parser().parse_args(["--settings", bad])

@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import rig as R
 from ..rig.context import RIG_DT, RIG_MESH, Rig, RigSettings
+from ..errors import ModelError
 from ..tire import build_tire
 from .press import _bar
 
@@ -27,6 +28,35 @@ def _mesh(text):
 
 def _floats(text):
     return [float(x) for x in text.split(",") if x.strip()]
+
+
+def _changes(text):
+    """``name=value,...`` of dotted settings (:meth:`tire_core.settings.Settings.with_`),
+    each value of the type of the setting's default."""
+    from ..rolling import ROLLING_SETTINGS
+    out = {}
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            continue
+        name, eq, value = (x.strip() for x in item.partition("="))
+        if not eq or not name:
+            raise argparse.ArgumentTypeError(f"setting {item!r} is not name=value, e.g. viscoelastic.loss_factor=0.15")
+        obj = ROLLING_SETTINGS
+        try:
+            for part in name.split("."):
+                obj = getattr(obj, part)
+        except AttributeError:
+            obj = None
+        kind = str if isinstance(obj, str) else int if isinstance(obj, int) else float
+        try:
+            out[name] = kind(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"setting {name} = {value!r} is not a {kind.__name__}") from None
+        try:
+            ROLLING_SETTINGS.with_(**{name: out[name]})
+        except ModelError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return out
 
 
 def parser():
@@ -59,6 +89,12 @@ def parser():
                     help="cleat speed [km/h] (default 20)")
     ap.add_argument("--modes", type=int, default=R.modal.N_MODES, help="modes computed (default 24)")
     ap.add_argument("--dt", type=float, default=RIG_DT, help=f"time step of the rolling runs [s] (default {RIG_DT:g})")
+    ap.add_argument("--settings", type=_changes, default={}, metavar="NAME=VALUE,...",
+                    help="dotted settings of the rolling runs, e.g. 'viscoelastic.loss_factor=0.15,damping=0' "
+                         "(tire_core.settings; default tire_core.rolling.ROLLING_SETTINGS)")
+    ap.add_argument("--loss-factor", type=float, default=None,
+                    help="the viscoelastic rubber law's loss factor (setting viscoelastic.loss_factor; default 0, "
+                         "off); it adds to the Kelvin-Voigt damping unless --settings damping=0 too")
     ap.add_argument("--no-plots", action="store_true", help="JSON and CSV only")
     ap.add_argument("--out", default="results/rig", help="output folder (default results/rig)")
     return ap
@@ -82,10 +118,24 @@ def main(argv=None):
     if bad:
         print(f"unknown measurements {bad}: choose from {', '.join(R.MEASUREMENTS)}", file=sys.stderr)
         return 2
+    changes = dict(a.settings)
+    if a.loss_factor is not None:
+        changes["viscoelastic.loss_factor"] = a.loss_factor
+    try:
+        config = RigSettings.with_settings(changes, dt=a.dt)
+    except ModelError as exc:
+        print(f"settings: {exc}", file=sys.stderr)
+        return 2
     tire = build_tire(a.tire, a.size, *a.mesh)
-    rig = Rig(tire, settings=RigSettings(dt=a.dt))
+    rig = Rig(tire, settings=config)
     print(f"tire {tire.definition.name} ({tire.definition.size}), mesh {a.mesh[0]} x {a.mesh[1]}: "
           f"{tire.model.n_dof} unknowns, mass {tire.mass():.2f} kg")
+    law = R.rolling_tests.damping_law(config.base)
+    print(f"material damping: Kelvin-Voigt {law['Kelvin-Voigt damping time [s]']:g} s, viscoelastic loss factor "
+          f"{law['viscoelastic loss factor']:g}" + (f" ({law['viscoelastic branches']} branches over "
+                                                   f"{law['viscoelastic band [Hz]'][0]:g}-"
+                                                   f"{law['viscoelastic band [Hz]'][1]:g} Hz)"
+                                                   if "viscoelastic branches" in law else ""))
     results, cost = R.run_rig(rig, only, options_from(a), progress=lambda name: _bar(100, name), out=a.out)
     for line in R.summary(results):
         print("  " + line)

@@ -34,6 +34,17 @@ class RigSettings:
     inflation_steps: int = 4            # load steps of a static inflation
     press_depth: float = 0.045          # largest rim travel of a press-down [m]
     press_steps: int = 15               # output points of a press-down
+    changes: dict = field(default_factory=dict)     # dotted settings changed in ``base`` (recorded in rig.json)
+
+    @classmethod
+    def with_settings(cls, changes, base=None, **kw):
+        """RigSettings whose ``base`` (default :data:`~tire_core.rolling.ROLLING_SETTINGS`)
+        has the dotted ``changes``, e.g. ``{"viscoelastic.loss_factor": 0.15, "damping":
+        0.0}`` for the viscoelastic rubber law instead of Kelvin-Voigt; the changes are
+        kept for the JSON."""
+        base = ROLLING_SETTINGS if base is None else base
+        changes = dict(changes)
+        return cls(base=base.with_(**changes), changes=changes, **kw)
 
     def settings(self, pressure):
         """The Settings of a run at ``pressure`` [Pa]."""

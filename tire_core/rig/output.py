@@ -8,6 +8,8 @@ from dataclasses import fields, is_dataclass
 
 import numpy as np
 
+from .rolling_tests import damping_law
+
 
 def _plain(v):
     """JSON-able: numpy scalars and arrays to floats and lists, NaN to None."""
@@ -45,7 +47,9 @@ def write_json(out, rig, results, cost=None, options=None):
     cfg = rig.config
     doc = {"tire": rig.describe(),
            "rig settings": {"rolling time step [s]": cfg.dt, "inflation load steps": cfg.inflation_steps,
-                            "press-down depth [m]": cfg.press_depth, "press-down output points": cfg.press_steps},
+                            "press-down depth [m]": cfg.press_depth, "press-down output points": cfg.press_steps,
+                            "settings changed from the rolling defaults": dict(getattr(cfg, "changes", {}))},
+           "material damping": damping_law(cfg.base),
            "solver settings (rolling and contact)": _settings(cfg.base),
            "options": options or {},
            "units": "SI (m, N, Pa, kg, s, Hz); axes ISO 8855 (x forward, y left, z up)",
