@@ -308,6 +308,7 @@ class RollingResistanceResult:
     damping_law: dict = field(default_factory=dict)   # the material damping of the run
     swing: dict = field(default_factory=dict)         # Fx, Fz, My over the window: peak to peak and RMS about the mean
     halved_steps: int = 0           # steps of the window that the integrator halved
+    fz_settling: Settling = None    # Fz's drift over the tail (reported; not part of ``settled``)
 
     @property
     def agreement(self):
@@ -334,6 +335,7 @@ class RollingResistanceResult:
                 "halved steps in the window": self.halved_steps,
                 "swing over the window (peak to peak, RMS about the mean)": self.swing,
                 "Fx settling": self.fx_settling.to_dict("N"), "spin settling": self.omega_settling.to_dict("rad/s"),
+                "Fz settling (not part of settled)": None if self.fz_settling is None else self.fz_settling.to_dict("N"),
                 "settled": self.settled}
 
     def curves(self):
@@ -406,7 +408,8 @@ def rolling_resistance(rig, load=ROLLING_LOAD, speed=ROLLING_SPEED, pressure=ROL
                                    my, rrc_force, rrc_power, p_rim, float(np.mean(-F[:, 0] * speed)), w_rim, dd, dc,
                                    e1 - e0, dstore_c, werr, closure, fs, ws, fs.settled and ws.settled, hist,
                                    zb1 - zb0, damping_law(setup.config), _swing(F, M),
-                                   int(np.sum(np.asarray(ledger.substeps[n0:]) > 1)))
+                                   int(np.sum(np.asarray(ledger.substeps[n0:]) > 1)),
+                                   settling(r.force[:, 2], scale=fz, tail=tail))
 
 
 def damping_law(settings):
