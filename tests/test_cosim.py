@@ -146,8 +146,8 @@ def test_fmu_cleat_run_agrees_with_the_monolithic_reference(fmu_file, cleat_1ms)
     patch's: the second-order coupling error (H/T)^2 is then 8 % of the swing at 1 ms,
     and the swing is held to 5 % there; halving H must shrink the difference at least
     fourfold, to within 1.5 % (second order; measured at 4e-4 s: 3.4 % and 0.5 %), so
-    what is left is the coupling's, not the solver's (whose start-of-step factorization
-    policy changes Newton iterates only within the tolerance)."""
+    what is left is the coupling's, not the solver's (whose factorization kept across
+    communication steps changes Newton iterates only within the tolerance)."""
     H = 1e-3
     ref = sc.cleat(20.0, direct=True, step=H / np.ceil(H / COSIM_SETTINGS.solver.dt - 1e-9), iterate=True, **CLEAT)
     half = sc.cleat(20.0, fmu=fmu_file, step=H / 2, **CLEAT)

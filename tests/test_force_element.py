@@ -194,3 +194,32 @@ def test_an_unreachable_vertical_load_is_refused_naming_it(tire):
     with pytest.raises(ModelError, match=r"vertical load 1e\+06 N cannot be reached: pressed .* mm, 50% of the "
                                          r"section height, the tire carries \d+ N"):
         TireForceElement(tire).initialize([0.0, 0.0, 0.5], vertical_load=1e6)
+
+
+def test_the_factorization_is_kept_across_steps_and_travels_with_the_state(tire, first_contact):
+    """Communication steps reuse the factorized Newton matrix (fewer factorizations than
+    steps), and a state saved several steps after the last factorization, restored into
+    a new element from its bytes, forms that factorization again where it was formed (its
+    recipe) and steps on bit for bit as the original run."""
+    fe = TireForceElement(tire)
+    z = first_contact - DEFLECTION
+    fe.initialize(*rolling(first_contact, z))
+    count = []
+    factorize = fe.integrator.linear.factorize
+    fe.integrator.linear.factorize = lambda K: count.append(1) or factorize(K)
+    for k in range(6):
+        fe.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))
+    assert 1 <= len(count) < 6
+    saved = fe.get_state()
+    assert saved.factor is not None
+    blob = state_to_bytes(saved)
+    a = [fe.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (6, 7, 8)]
+    fe2 = TireForceElement(tire)
+    fe2.initialize(*rolling(first_contact, z))
+    fe2.set_state(state_from_bytes(blob, tire.model.n_nodes))
+    b = [fe2.advance(1e-3, *rolling_at(first_contact, z, k * 1e-3))["force"].copy() for k in (6, 7, 8)]
+    assert np.array_equal(np.array(a), np.array(b))
+    # a state without its recipe factorizes anew: the same step to the Newton tolerance only
+    fe2.set_state(saved.__class__(saved.dynamic, saved.rim, saved.outputs, saved.fingerprint, None))
+    c = fe2.advance(1e-3, *rolling_at(first_contact, z, 6e-3))["force"]
+    assert np.allclose(c, a[0], rtol=0, atol=1e-2 * np.abs(a[0]).max())

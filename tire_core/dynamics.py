@@ -99,6 +99,25 @@ class StepStart:
     offset: np.ndarray = None   # (ne, NF) the branches' constant part of the blended strains, or None
 
 
+@dataclass(frozen=True)
+class FactorRecipe:
+    """Where the factorized Jacobian in use was formed: the step start and the iterate
+    of its assembly (copies, never changed).  Assembling and factorizing there again
+    gives the same factorization bit for bit (one thread), so a saved state that carries
+    its recipe steps on exactly as the run it was taken from, with the factorization
+    kept from step to step (:meth:`MidpointIntegrator.restore_factorization`)."""
+    start: StepStart
+    x: State
+
+    @classmethod
+    def capture(cls, start, x):
+        def c(a):
+            return None if a is None else np.array(a, copy=True)
+        st = StepStart(c(start.X), c(start.D), c(start.V), c(start.W), c(start.E), c(start.H), float(start.dt),
+                       float(start.lam), c(start.Z), float(start.visc), c(start.offset))
+        return cls(st, State(c(x.X), c(x.D), c(x.T)))
+
+
 @dataclass
 class MidpointEvaluation(Evaluation):
     """The step residual at one iterate (the loop's fields, and what a step returns)."""
@@ -252,6 +271,8 @@ class MidpointIntegrator:
         self.reuse, self.contraction = bool(reuse), float(contraction)
         self.load_factor = (lambda t: 1.0) if load_factor is None else load_factor
         self._lu = None       # the factorized Jacobian, kept from step to step (forget_factorization)
+        self._recipe = None   # where it was formed (FactorRecipe)
+        self._pending = None  # a restored recipe whose factorization is to be formed again
         self.linear = LinearSolver(linear_solver, linear_precision)
         self.size = float(np.ptp(model.X0, axis=0).max())
         self.n_history = 0 if loads is None else int(loads.history_size)
@@ -289,6 +310,28 @@ class MidpointIntegrator:
     def forget_factorization(self):
         """Drop the factorized Jacobian: the next step factorizes anew."""
         self._lu = None
+        self._recipe = None
+        self._pending = None
+
+    def factorization_recipe(self):
+        """The :class:`FactorRecipe` of the factorized Jacobian in use (None if there is
+        none): what a saved state needs to step on with the same factorization."""
+        return self._recipe if self._lu is not None else self._pending
+
+    def restore_factorization(self, recipe):
+        """Step on with the factorization of ``recipe`` (:meth:`factorization_recipe`),
+        formed again at the first step that needs it; None: factorize anew."""
+        self._lu, self._recipe, self._pending = None, None, recipe
+
+    def _factorize_at(self, start, x, noise):
+        """Assemble the step Jacobian at (start, x), factorize it and remember where."""
+        data = self.tangent(start, x, noise)[2]
+        try:
+            self._lu = self.linear.factorize(self.dofs.matrix(data))
+        except RuntimeError as exc:
+            self._lu = self._recipe = self._pending = None
+            raise SolveFailed(f"singular Jacobian ({exc})") from None
+        self._recipe, self._pending = FactorRecipe.capture(start, x), None
 
     # -- one step ------------------------------------------------------------------------
     def step(self, state, dt):
@@ -469,6 +512,14 @@ class _MidpointStep(NewtonProblem):
         self.free_flat, self.n_nodes, self.size = integ.dofs.free_flat, integ.model.n_nodes, integ.size
         self.where = f"t = {t1:.6g} s"
         self.factorizations = 0
+        if integ._lu is None and integ._pending is not None and integ.reuse:
+            # a restored state's factorization, formed again where it was formed first
+            r = integ._pending
+            try:
+                integ._factorize_at(r.start, r.x, 0.0)
+                self.factorizations += 1
+            except SolveFailed:
+                pass            # singular there: this step factorizes at its own iterate
         self.refresh = integ._lu is None or not integ.reuse
         self.hist = []       # Broyden: the full steps taken since the last factorization
         # the round-off size of the residual (noise) is estimated once per step, and only
@@ -512,11 +563,7 @@ class _MidpointStep(NewtonProblem):
         fresh = self.refresh
         if fresh:
             # the Jacobian is assembled only when it is factorized anew
-            data = integ.tangent(self.start, x, self.noise)[2]
-            try:
-                integ._lu = integ.linear.factorize(integ.dofs.matrix(data))
-            except RuntimeError as exc:
-                raise SolveFailed(f"singular Jacobian ({exc})") from None
+            integ._factorize_at(self.start, x, self.noise)
             self.factorizations += 1
         du = integ._lu.solve(-ev.rf)
         if fresh or not integ.broyden:

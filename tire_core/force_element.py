@@ -23,9 +23,14 @@ about the rim centre, summed from the bead reactions.
   :func:`state_to_bytes` / :func:`state_from_bytes` serialize it in a plain binary format
   (a JSON header and raw float64 arrays, never pickle).
 
-Each communication step starts from a fresh factorization of the Newton matrix, so the
-results of a step depend on the state alone: restoring a state and stepping again gives
-bit-identical outputs.
+The factorized Newton matrix is kept from step to step (refreshed where Newton's
+iteration stops contracting fast); a saved state carries where it was formed
+(:class:`~tire_core.dynamics.FactorRecipe`: the step start and iterate of its assembly),
+and a restored state forms it there again, so the results of a step depend on the state
+alone: restoring a state and stepping again gives bit-identical outputs.  (Until
+2026-12-18 every communication step factorized anew for that; the recipe saves a
+tangent assembly and a factorization per communication step, a fifth of the FMU's
+cost on its defaults.)
 """
 import hashlib
 import json
@@ -245,7 +250,6 @@ class TireForceElement(TireOnRim):
                 f"{self.max_rim_acceleration:g} m/s^2 and {self.max_rim_angular_acceleration:g} rad/s^2 "
                 f"(max_rim_acceleration, max_rim_angular_acceleration). The inputs must be the rim's state at the "
                 f"communication point, with the velocities (rim.lin_vel, rim.ang_vel) that carry it to the next")
-        self.fresh_factorization()
         # the bead nodes start the step with the velocity of the rim motion (that of the
         # blend at t0, the last step's end velocity).  Left to the midpoint recursion
         # (V1 = 2 dX/dt - V0) they would ring, and the ringing would enter the rim
@@ -292,9 +296,10 @@ class TireForceElement(TireOnRim):
 
     # -- state ------------------------------------------------------------------------------
     def get_state(self):
-        """A deep copy of the solver state."""
+        """A deep copy of the solver state, with the recipe of the factorization in use
+        (:class:`~tire_core.dynamics.FactorRecipe`, itself never changed, so shared)."""
         return ForceElementState(self.state.copy(), self.rim.get_state(), _copy_outputs(self.outputs),
-                                 self.fingerprint)
+                                 self.fingerprint, self.integrator.factorization_recipe())
 
     def set_state(self, s):
         """Restore a state from :meth:`get_state` or :func:`state_from_bytes`."""
@@ -306,7 +311,8 @@ class TireForceElement(TireOnRim):
         self.rim.set_state(s.rim)
         self.state = s.dynamic.copy()
         self.outputs = _copy_outputs(s.outputs)
-        self.fresh_factorization()
+        # the factorization the state was stepping with, formed again when needed
+        self.integrator.restore_factorization(s.factor)
 
 
 def _copy_outputs(o):

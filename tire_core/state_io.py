@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import DynamicState
+from .dynamics import DynamicState, FactorRecipe, StepStart
+from .newton import State
 from .errors import ModelError
 from .rim import RimMotion
 
@@ -45,12 +46,17 @@ class ForceElementState:
     rim: np.ndarray            # (RimMotion.STATE_SIZE,) the rim trajectory (RimMotion.get_state)
     outputs: dict = field(default_factory=dict)
     fingerprint: str = ""
+    factor: FactorRecipe = None   # where the factorization in use was formed (None: factorize anew)
 
 
 # R: the rim trajectory (RimMotion.get_state); Z: the viscoelastic branch strains
 # (branches, ne, NF), (0, 0, 0) without them
 _ARRAYS = ("X", "D", "V", "W", "T", "H", "R", "Z")
-_RESERVED = ("format", "solver", "t", "fingerprint", "outputs", "arrays")
+# the factorization's recipe (dynamics.FactorRecipe), when the state has one: its step
+# start (F*: X, D, V, W, E, H, Z, offset) and iterate (K*: X, D, T); header "factor" has
+# its dt, lam and visc
+_FACTOR = ("FX", "FD", "FV", "FW", "FE", "FH", "FZ", "FO", "KX", "KD", "KT")
+_RESERVED = ("format", "solver", "t", "fingerprint", "outputs", "arrays", "factor")
 
 
 def encode(state=None, extra=None):
@@ -79,11 +85,20 @@ def encode(state=None, extra=None):
         H = np.zeros((0, 3)) if d.H is None else d.H
         Z = np.zeros((0, 0, 0)) if d.Z is None else d.Z
         data = {"X": d.X, "D": d.D, "V": d.V, "W": d.W, "T": d.T, "H": H, "R": state.rim, "Z": Z}
-        arrays = [np.ascontiguousarray(data[k], "<f8") for k in _ARRAYS]
+        names = list(_ARRAYS)
+        f = state.factor
+        if f is not None:
+            st, x = f.start, f.x
+            data.update(FX=st.X, FD=st.D, FV=st.V, FW=st.W, FE=st.E, FH=st.H,
+                        FZ=np.zeros((0, 0, 0)) if st.Z is None else st.Z,
+                        FO=np.zeros((0, 0)) if st.offset is None else st.offset, KX=x.X, KD=x.D, KT=x.T)
+            names += _FACTOR
+            header["factor"] = {"dt": st.dt, "lam": st.lam, "visc": st.visc}
+        arrays = [np.ascontiguousarray(data[k], "<f8") for k in names]
         header.update(t=float(d.t), fingerprint=state.fingerprint,
                       outputs={k: (v.tolist() if isinstance(v, np.ndarray) else v)
                                for k, v in (state.outputs or {}).items()})
-    header["arrays"] = [[k, list(a.shape)] for k, a in zip(_ARRAYS, arrays)]
+    header["arrays"] = [[k, list(a.shape)] for k, a in zip(names if state is not None else [], arrays)]
     header.update(extra)
     hb = json.dumps(header).encode("utf-8")
     body = b"".join([_MAGIC, struct.pack("<I", len(hb)), hb] + [a.tobytes() for a in arrays])
@@ -150,9 +165,11 @@ def decode(blob, n_nodes=None):
         n = int(np.prod(shape))
         arrays[name] = np.frombuffer(blob, "<f8", n, pos).reshape(shape).astype(float)
         pos += 8 * n
-    if sorted(arrays) != sorted(_ARRAYS):
-        raise ModelError(f"ShellTire state arrays {sorted(arrays)}; expected {sorted(_ARRAYS)}")
+    expected = sorted(_ARRAYS + (_FACTOR if "factor" in header else ()))
+    if sorted(arrays) != expected:
+        raise ModelError(f"ShellTire state arrays {sorted(arrays)}; expected {expected}")
     _check_arrays(arrays, n_nodes)
+    factor = _factor(header.get("factor"), arrays) if "factor" in header else None
     try:
         t, fp, outputs = float(header["t"]), str(header["fingerprint"]), dict(header["outputs"])
     except (KeyError, TypeError, ValueError) as exc:
@@ -164,7 +181,7 @@ def decode(blob, n_nodes=None):
     Z = arrays["Z"]
     dyn = DynamicState(t, arrays["X"], arrays["D"], arrays["V"], arrays["W"], arrays["T"], H if H.size else None,
                        None, Z if Z.size else None)
-    return ForceElementState(dyn, arrays["R"], outputs, fp), extra
+    return ForceElementState(dyn, arrays["R"], outputs, fp, factor), extra
 
 
 def state_to_bytes(s):
@@ -192,10 +209,10 @@ def _parse_header(blob, start, hl):
     if not isinstance(header, dict) or not isinstance(header.get("arrays"), list):
         return None, "no list of arrays"
     for entry in header["arrays"]:
-        if (not isinstance(entry, list) or len(entry) != 2 or entry[0] not in _ARRAYS
+        if (not isinstance(entry, list) or len(entry) != 2 or entry[0] not in _ARRAYS + _FACTOR
                 or not isinstance(entry[1], list)
                 or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in entry[1])):
-            return None, f"array entry {entry!r} is not [name, shape] with a name of {list(_ARRAYS)}"
+            return None, f"array entry {entry!r} is not [name, shape] with a name of {list(_ARRAYS + _FACTOR)}"
     return header, None
 
 
@@ -242,6 +259,29 @@ def _check_arrays(arrays, n_nodes):
         i = int(np.argmax(bad))
         raise ModelError(f"ShellTire state array T[{i}] = {T[i].tolist()} is not an orthonormal basis with the "
                          f"director {D[i].tolist()} (off by {err[i]:.3g}; tolerance {UNIT_TOLERANCE:g})")
+
+
+def _factor(head, arrays):
+    """The :class:`~tire_core.dynamics.FactorRecipe` of a decoded state."""
+    try:
+        dt, lam, visc = float(head["dt"]), float(head["lam"]), float(head["visc"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"malformed ShellTire state header: factor {head!r}: {exc}") from None
+    if not (np.isfinite(dt) and dt > 0 and np.isfinite(lam) and np.isfinite(visc)):
+        raise ModelError(f"ShellTire state header factor {head!r}: dt must be finite and > 0, lam and visc finite")
+    nn = arrays["X"].shape[0]
+    for k in _FACTOR:
+        a = arrays[k]
+        want = {"KT": (nn, 3, 2), "FE": None, "FH": None, "FZ": None, "FO": None}.get(k, (nn, 3))
+        if want is not None and a.shape != want:
+            raise ModelError(f"ShellTire state array {k} has shape {a.shape}: expected {want}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            raise ModelError(f"ShellTire state array {_first_bad(k, a, bad)}: every entry must be finite")
+    A = arrays
+    start = StepStart(A["FX"], A["FD"], A["FV"], A["FW"], A["FE"], A["FH"], dt, lam,
+                      A["FZ"] if A["FZ"].size else None, visc, A["FO"] if A["FO"].size else None)
+    return FactorRecipe(start, State(A["KX"], A["KD"], A["KT"]))
 
 
 def _check_outputs(outputs):
