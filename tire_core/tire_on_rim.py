@@ -225,8 +225,10 @@ class TireOnRim:
     # -- dynamics -----------------------------------------------------------------------
     def start(self, t, centre, quaternion, velocity, omega, X, D):
         """Put the rim at a pose moving at constant linear and angular velocity from time
-        ``t``, and return the tire in configuration (X, D) moving rigidly with it."""
+        ``t``, and return the tire in configuration (X, D) moving rigidly with it.  A new
+        motion starts with a new factorization (so a restart steps as a new instance)."""
         self.rim.set(t, centre, quaternion, velocity, omega)
+        self.fresh_factorization()
         return DynamicState.rigid(self.model, velocity, omega, about=centre, X=X, D=D, t=float(t))
 
     def step_to(self, state, t, max_halvings=None):
