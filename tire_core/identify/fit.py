@@ -24,6 +24,11 @@ from . import tomlw
 from .evaluate import evaluate, evaluate_many
 
 
+#: a parameter within this share of its normalised range of a bound is reported "at bound"
+#: (the trust-region reflective method keeps its iterates strictly inside the bounds)
+AT_BOUND = 1e-3
+
+
 class IdentificationError(ShellError, RuntimeError):
     """An evaluation of the fit failed (the message names the parameters and why)."""
 
@@ -171,7 +176,7 @@ class FitResult:
             params.append({"name": p.name, "unit": p.unit, "scale": "log" if p.log else "linear",
                            "bounds": [p.lower, p.upper], "initial": v0, "fitted": v,
                            "change": v / v0 - 1.0 if v0 else None,
-                           "at bound": "lower" if z <= 1e-6 else "upper" if z >= 1 - 1e-6 else ""})
+                           "at bound": "lower" if z <= AT_BOUND else "upper" if z >= 1 - AT_BOUND else ""})
         targets = []
         for t in pr.targets:
             a, b = self.initial["values"][t.name], self.final["values"][t.name]
