@@ -15,7 +15,7 @@ from tire_core.tire_on_rim import TireOnRim, cavity_pressure
 
 def test_every_setting_has_a_unit_a_validity_and_a_source():
     rows = st.describe()
-    assert len(rows) == 23        # 19 + the four of ViscoelasticSettings
+    assert len(rows) == 24        # 19 + the four of ViscoelasticSettings + solver.contraction
     for name, default, unit, valid, source in rows:
         assert unit and valid and len(source) > 10, name
 

@@ -155,6 +155,12 @@ class SolverSettings:
                            "cleat run it moves Fx and Fz by less than the time-step error, in a quarter of the "
                            "iterations of 1e-6 (bench/study_cleat.py prints the figures)", "Newton tolerance rtol")
     max_iterations: int = _setting(20, "-", "int >= 1", "Newton iterations allowed per internal step", "max_iterations")
+    contraction: float = _setting(
+        0.3, "-", "> 0",
+        "a kept factorization is refreshed when an iteration does not cut the residual to this fraction: with the "
+        "factorization kept across communication steps, the free-spin cleat of bench/bench_fmu_cleat.py (128 x 20, "
+        "dt 4e-4) ran at a real-time factor of 69 / 65 / 53-57 / 54 / 71 at 0.7 / 0.5 / 0.3 / 0.2 / 0.1 "
+        "(2.6 / 2.4 / 2.0 / 1.9 / 1.6 iterations a step), the same forces", "contraction")
     max_halvings: int = _setting(4, "-", "int >= 0",
                                  "halvings of a failing internal step before the communication step is refused", "max_halvings")
     max_rim_acceleration: float = _setting(
@@ -172,6 +178,9 @@ class SolverSettings:
 
     def __post_init__(self):
         _check("solver", self)
+        if self.contraction >= 1.0:
+            raise ModelError(f"contraction = {self.contraction!r} must be below 1: the residual must fall for a kept "
+                             f"factorization to be kept (setting solver.contraction)")
 
 
 @dataclass(frozen=True)

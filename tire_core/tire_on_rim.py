@@ -140,6 +140,7 @@ class TireOnRim:
             s = self.config
             self._integrator = MidpointIntegrator(self.model, loads=self.loads, motion=self.rim, damping=s.damping,
                                                   rtol=s.solver.rtol, max_iter=s.solver.max_iterations,
+                                                  contraction=s.solver.contraction,
                                                   viscoelastic=s.viscoelastic.prony())
         return self._integrator
 
