@@ -59,7 +59,8 @@ def main(argv=None):
     ap.add_argument("--out", default="results", help="folder for CSV, PNG and summary (default results)")
     ap.add_argument("--speed", type=number(unit="km/h"), nargs="+", default=None,
                     help="forward speed(s) [km/h] (cleat: 20 40; sine: 30; random: 50)")
-    ap.add_argument("--mesh", type=parse_mesh, default=sc.DEFAULT_MESH, help="tire mesh AROUNDxACROSS (48x10)")
+    ap.add_argument("--mesh", type=parse_mesh, default=sc.DEFAULT_MESH,
+                    help=f"tire mesh AROUNDxACROSS ({sc.DEFAULT_MESH[0]}x{sc.DEFAULT_MESH[1]})")
     ap.add_argument("--step", type=number(unit="s"), default=1e-3, help="communication step [s] (1e-3)")
     ap.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
     ap.add_argument("--iterate", action="store_true", help="iterate each step to a converged interface force")
