@@ -64,16 +64,28 @@ def test_footprint_grows_with_load_and_carries_it(medium):
         assert float(np.sum(fp.points[:, 2] * c.cpw.reshape(-1))) == pytest.approx(fp.load, rel=1e-3)
 
 
-def test_power_balance_of_free_rolling_closes(medium):
-    rr = rolling_resistance(medium, load=4000.0, speed=10.0, distance=1.0)
+def _tight(**changes):
+    """A 32 x 8 rig whose rolling runs solve Newton to 1e-5 of the force scale: at the
+    default 1e-3 the Newton error moves -Fx/Fz of a 1 m run on 32 x 8 by about 10 %
+    (0.00371 with solver.contraction 0.7, 0.00418 with 0.3; 0.00397 at 1e-5 and 1e-6),
+    while the power balance's coefficient stays within 1 % (0.00374-0.00377)."""
+    from tire_core.rig import RigSettings
+    from tire_core.rolling import ROLLING_SETTINGS
+    base = ROLLING_SETTINGS.with_(**{"solver.rtol": 1e-5, **changes})
+    return Rig(None, (32, 8), settings=RigSettings(base=base))
+
+
+def test_power_balance_of_free_rolling_closes():
+    rr = rolling_resistance(_tight(), load=4000.0, speed=10.0, distance=1.0)
     # the bookkeeping is exact: rim work + Newton error = stored + dissipated, to round-off
     assert abs(rr.closure) < 1e-8 * rr.w_rim
     # the tire dissipates, never creates, energy; the rim puts it in
     assert rr.d_damping > 0 and rr.d_contact > 0 and rr.w_rim > 0
     # steady: the stored energies and the Newton error are small against the dissipation
     assert abs(rr.stored_change) < 0.15 * (rr.d_damping + rr.d_contact)
-    assert abs(rr.newton_error) < 0.10 * rr.w_rim
-    # the two rolling resistance coefficients agree (1.4 % measured on 32 x 8)
+    assert abs(rr.newton_error) < 1e-3 * rr.w_rim
+    # the two rolling resistance coefficients agree (6.2 % measured on 32 x 8: the rest is
+    # the change of the stored energies over a run this short, 0.9 J of 8.8 J)
     assert rr.rrc_force > 0 and rr.rrc_power > 0
     assert rr.agreement < 0.08, (rr.rrc_force, rr.rrc_power)
     assert rr.fx_settling.settled
@@ -82,18 +94,16 @@ def test_power_balance_of_free_rolling_closes(medium):
 def test_power_balance_closes_with_the_viscoelastic_law():
     # the Prony branches instead of Kelvin-Voigt: the ledger takes the integrator's own
     # dissipation (StepInfo.dissipation) and the branches' springs as stored energy
-    from tire_core.rig import RigSettings
-    from tire_core.rolling import ROLLING_SETTINGS
-    base = ROLLING_SETTINGS.with_(**{"viscoelastic.loss_factor": 0.1, "damping": 0.0})
-    rr = rolling_resistance(Rig(None, (32, 8), settings=RigSettings(base=base)), load=4000.0, speed=10.0,
+    rr = rolling_resistance(_tight(**{"viscoelastic.loss_factor": 0.1, "damping": 0.0}), load=4000.0, speed=10.0,
                             distance=1.0)
     assert rr.damping_law["viscoelastic loss factor"] == 0.1 and rr.damping_law["Kelvin-Voigt damping time [s]"] == 0
-    assert abs(rr.closure) < 1e-8 * rr.w_rim                  # 2e-15 of it measured
+    assert abs(rr.closure) < 1e-8 * rr.w_rim                  # 1e-13 of it measured
     assert rr.d_damping > 0 and rr.d_contact > 0 and rr.w_rim > 0
     assert rr.branch_change != 0.0                             # the branches store energy, in stored_change
     assert abs(rr.stored_change) < 0.15 * (rr.d_damping + rr.d_contact)
     assert rr.rrc_force > 0 and rr.rrc_power > 0
-    assert rr.agreement < 0.08, (rr.rrc_force, rr.rrc_power)   # 3.7 % measured on 32 x 8
+    assert abs(rr.newton_error) < 1e-3 * rr.w_rim
+    assert rr.agreement < 0.08, (rr.rrc_force, rr.rrc_power)   # 3.3 % measured on 32 x 8
     assert rr.fx_settling.settled and rr.halved_steps == 0
 
 
