@@ -124,6 +124,7 @@ def _bad(mutate):
                                                                                "sidewall_left"]),
     (lambda s: s["parameters"].update({"tread_stiffness": {"bounds": [1, 2]}}),
      ["'tread_stiffness' is not a parameter", "contact.friction.tread_stiffness"]),
+    (lambda s: s["parameters"].update({"contact.points_per_edge": {"bounds": [2, 6]}}), ["integer"]),
     (lambda s: s["parameters"]["materials.tread.E1"].update(bounds=[2.0e9, 1.0e8]), ["lower < upper"]),
     (lambda s: s["parameters"]["materials.tread.E1"].update(initial=5.0e9), ["outside bounds"]),
     (lambda s: s["parameters"]["materials.tread.E1"].update(bounds=[0.0, 1.0e9]), ["log-scale", "linear"]),
@@ -147,7 +148,7 @@ def test_a_region_parameter_moves_those_regions_only():
                           "contact.friction.tread_stiffness": {"bounds": [3.0e7, 1.0e9]}}
     pr = parse_targets(spec)
     e1, kt = pr.parameters
-    assert e1.initial == 150e6 and e1.log and kt.initial == 1.0e8 and kt.log
+    assert e1.initial == 150e6 and e1.log and kt.initial == 1.0e8 and kt.log and kt.unit == "N/m^3"
     data = pr.definition_at([7.0e8, 2.0e8])
     defn = parse_definition(data)
     by = {r.name: r.section.material.E1 for r in defn.regions}

@@ -49,6 +49,7 @@ from ..errors import ModelError
 from ..rig import modal, rolling_tests, static_tests
 from ..rig.context import RigSettings
 from ..rolling import ROLLING_SETTINGS
+from ..settings import describe
 from ..tire import DEFAULT_TIRE, parse_definition
 
 #: material keys a region parameter may name (orthotropic, isotropic)
@@ -424,7 +425,13 @@ def _resolve(name, definition, where):
         obj = None
     if not _number(obj):
         raise ModelError(f"{where}: '{name}' is not a parameter; parameters are {PARAMETER_HELP}")
-    return "setting", [name], [obj], "", parts[-1]
+    if not isinstance(obj, float):
+        raise ModelError(f"{where}: the setting '{name}' is an integer, not a parameter to fit")
+    if name == "pressure.inflation":
+        raise ModelError(f"{where}: the inflation pressure is each measurement's condition ('pressure' of a "
+                         "target), not a parameter")
+    unit = {row[0]: row[2] for row in describe(ROLLING_SETTINGS)}.get(name, "")
+    return "setting", [name], [obj], unit, parts[-1]
 
 
 def _resolve_region(name, parts, definition, where):
