@@ -223,3 +223,37 @@ def test_the_factorization_is_kept_across_steps_and_travels_with_the_state(tire,
     fe2.set_state(saved.__class__(saved.dynamic, saved.rim, saved.outputs, saved.fingerprint, None))
     c = fe2.advance(1e-3, *rolling_at(first_contact, z, 6e-3))["force"]
     assert np.allclose(c, a[0], rtol=0, atol=1e-2 * np.abs(a[0]).max())
+
+
+def test_a_halved_step_gives_the_mean_rim_load_of_its_substeps(tire, first_contact):
+    """When Newton fails on a step and it is halved, the rim load of the step is the mean
+    of its two halves' (each from its own start and end), not the last half's paired with
+    the whole step's start: the impulse the rim gets is that of the whole step."""
+    from tire_core.rim import rim_load
+    fe = TireForceElement(tire)
+    z = first_contact - DEFLECTION
+    fe.initialize(*rolling(first_contact, z))
+    fe.advance(1e-3, *rolling_at(first_contact, z, 0.0))
+    s0, dt = fe.state.copy(), 2e-4
+    integ = fe.integrator
+    step = integ.step
+    calls = []
+
+    def flaky(state, h):
+        calls.append(h)
+        return (None, step(state, h)[1]) if len(calls) == 1 else step(state, h)
+    integ.forget_factorization()
+    integ.step = flaky
+    new, info, F, M = fe.step_to(s0, s0.t + dt)
+    integ.step = step
+    assert np.allclose(calls[:3], [dt, dt / 2, dt / 2], rtol=1e-12) and len(calls) == 3
+    dt = calls[0]               # the step as step_to took it (t - state.t), bit for bit
+    integ.forget_factorization()
+    step(s0, dt)                # the failed attempt's factorization, as in the halved run
+    a, _ = step(s0, dt / 2)
+    b, ib = step(a, dt / 2)
+    Fa, Ma = rim_load(tire, fe.rim, s0, a, _)
+    Fb, Mb = rim_load(tire, fe.rim, a, b, ib)
+    assert np.allclose(F, 0.5 * (Fa + Fb), rtol=1e-12, atol=1e-9) and np.allclose(M, 0.5 * (Ma + Mb), atol=1e-9)
+    assert np.array_equal(new.X, b.X)
+    assert not np.allclose(F, Fb, rtol=1e-3)        # the halves differ: the mean is not the last half's

@@ -18,7 +18,6 @@ import numpy as np
 
 from .errors import ConvergenceError, ModelError
 from .experiments import lowest_point
-from .rim import rim_load
 from .road import CLEAT_EDGE, Cleat, Flat
 from .rotation import quat_from_rotvec, quat_multiply
 from .settings import ContactSettings, FrictionSettings, PressureSettings, Settings, SolverSettings
@@ -211,7 +210,7 @@ class RollingSetup(TireOnRim):
         wp = w0 + h * (self.last_moment + T) / self.spin_inertia
         self._spin_segment(t0, h, w0, wp)
         halvings = self.config.solver.max_halvings if max_halvings is None else int(max_halvings)
-        new, info, F, M = self._advance(state, h, halvings)
+        new, info, F, M = self._halving_step(state, h, halvings)
         new.t = t
         # the bead nodes end the step as the midpoint recursion leaves them (near omega_p);
         # the rim brings them to its own new spin omega_1, an impulse on the tire of
@@ -237,20 +236,6 @@ class RollingSetup(TireOnRim):
         self.omega = w1
         self.last_moment = float(M[1])
         return new, info, F, M
-
-    def _advance(self, state, h, halvings):
-        """The tire's midpoint step of ``h`` from ``state``, split in halves where Newton
-        fails (up to ``halvings`` times), and the force and moment of the tire on the rim
-        over it: the mean over the substeps (each of :func:`~tire_core.rim.rim_load`), so
-        that a halved step gives the spin the impulse of all its substeps."""
-        new, info = self.integrator.step(state, h)
-        if new is not None:
-            return (new, info) + tuple(rim_load(self.tire, self.rim, state, new, info))
-        if halvings <= 0:
-            raise ConvergenceError(f"time step failed at t = {state.t + h:.6g} s with dt = {h:.3g} s: {info.reason}")
-        mid, _, F0, M0 = self._advance(state, 0.5 * h, halvings - 1)
-        new, info, F1, M1 = self._advance(mid, 0.5 * h, halvings - 1)
-        return new, info, 0.5 * (F0 + F1), 0.5 * (M0 + M1)
 
     def _spin_segment(self, t0, h, w0, w1):
         """The rim over ``[t0, t0 + h]``: from its pose at t0, the axle moving on at the

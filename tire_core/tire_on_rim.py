@@ -26,7 +26,7 @@ import numpy as np
 from .constraints import Constraints
 from .contact import Contact
 from .director import nodal_bases
-from .dynamics import DynamicState, MidpointIntegrator, advance
+from .dynamics import DynamicState, MidpointIntegrator
 from .errors import ConvergenceError, ModelError
 from .loads import Loads
 from .pressure import Pressure
@@ -238,10 +238,23 @@ class TireOnRim:
         exactly ``t``), the step's information and the force and moment of the tire on
         the rim over the step (:func:`~tire_core.rim.rim_load`)."""
         h = self.config.solver.max_halvings if max_halvings is None else int(max_halvings)
-        new, info = advance(self.integrator, state, t - state.t, h)
+        new, info, F, M = self._halving_step(state, t - state.t, h)
         new.t = t
-        F, M = rim_load(self.tire, self.rim, state, new, info)
         return new, info, F, M
+
+    def _halving_step(self, state, dt, halvings):
+        """A step of dt, split in halves where Newton fails (up to ``halvings`` times):
+        (state, last info, F, M), the rim load the mean over the substeps (each of
+        :func:`~tire_core.rim.rim_load`, from its own start and end), so that a halved
+        step gives the rim the impulse of all its substeps."""
+        new, info = self.integrator.step(state, dt)
+        if new is not None:
+            return (new, info) + tuple(rim_load(self.tire, self.rim, state, new, info))
+        if halvings <= 0:
+            raise ConvergenceError(f"time step failed at t = {state.t + dt:.6g} s with dt = {dt:.3g} s: {info.reason}")
+        mid, _, F1, M1 = self._halving_step(state, 0.5 * dt, halvings - 1)
+        end, info, F2, M2 = self._halving_step(mid, 0.5 * dt, halvings - 1)
+        return end, info, 0.5 * (F1 + F2), 0.5 * (M1 + M2)
 
     def fresh_factorization(self):
         """Forget the integrator's factorization, so that the next step depends on its
