@@ -26,9 +26,9 @@ def test_the_fmu_registers_the_table_with_its_types_causalities_and_units(md):
 
 def test_setting_defaults_are_the_fmus_settings():
     """The FMU's parameter defaults are COSIM_SETTINGS: tire_core's defaults but for the
-    contact points and the step (from the cleat study), and COSIM_MESH."""
+    contact points, the step and Newton's contraction (from the cleat study), and COSIM_MESH."""
     s = COSIM_SETTINGS
-    assert s == Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 4e-4})
+    assert s == Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 4e-4, "solver.contraction": 0.3})
     p = interface.defaults(interface.PARAMETER)
     assert p["friction"] == s.contact.friction.coefficient and p["solver.dt"] == s.solver.dt == 4e-4
     assert p["contact.points_per_edge"] == s.contact.points_per_edge == 8 and p["gravity"] == s.gravity

@@ -99,6 +99,8 @@ _PARAMETERS = [
         ("solver.dt", REAL, "s", "largest internal time step"),
         ("solver.rtol", REAL, "-", "Newton tolerance relative to the force scale"),
         ("solver.max_iterations", INTEGER, "-", "Newton iterations allowed per internal step"),
+        ("solver.contraction", REAL, "-", "Newton refreshes its kept factorization when an iteration does not cut "
+                                          "the residual to this fraction (below 1)"),
         ("solver.max_halvings", INTEGER, "-", "halvings of a failing internal step before the step is discarded"),
         ("solver.max_rim_acceleration", REAL, "m/s2", "largest rim acceleration with which a step absorbs a "
                                                       "mismatch of the inputs with the last step's extrapolation; "

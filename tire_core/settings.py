@@ -156,11 +156,11 @@ class SolverSettings:
                            "iterations of 1e-6 (bench/study_cleat.py prints the figures)", "Newton tolerance rtol")
     max_iterations: int = _setting(20, "-", "int >= 1", "Newton iterations allowed per internal step", "max_iterations")
     contraction: float = _setting(
-        0.3, "-", "> 0",
-        "a kept factorization is refreshed when an iteration does not cut the residual to this fraction: with the "
-        "factorization kept across communication steps, the free-spin cleat of bench/bench_fmu_cleat.py (128 x 20, "
-        "dt 4e-4) ran at a real-time factor of 69 / 65 / 53-57 / 54 / 71 at 0.7 / 0.5 / 0.3 / 0.2 / 0.1 "
-        "(2.6 / 2.4 / 2.0 / 1.9 / 1.6 iterations a step), the same forces", "contraction")
+        0.7, "-", "> 0",
+        "a kept factorization is refreshed when an iteration does not cut the residual to this fraction: 0.7 in "
+        "the standalone cleat run of bench/bench_cleat.py (96 x 20, dt 5e-4: 2.7 iterations and 0.08 "
+        "factorizations a step; 0.3 took 2.0 and 0.23 and 1.3 times as long); the FMU's is 0.3 "
+        "(COSIM_SETTINGS)", "contraction")
     max_halvings: int = _setting(4, "-", "int >= 0",
                                  "halvings of a failing internal step before the communication step is refused", "max_halvings")
     max_rim_acceleration: float = _setting(
@@ -285,6 +285,7 @@ FMU_NAMES = {
     "solver.dt": "solver.dt",
     "solver.rtol": "solver.rtol",
     "solver.max_iterations": "solver.max_iterations",
+    "solver.contraction": "solver.contraction",
     "solver.max_halvings": "solver.max_halvings",
     "solver.max_rim_acceleration": "solver.max_rim_acceleration",
     "solver.max_rim_angular_acceleration": "solver.max_rim_angular_acceleration",
@@ -340,4 +341,9 @@ def describe(obj=None, prefix=""):
 #: communication step: on the free-spin cleat of bench/bench_fmu_cleat.py at c9268a2 it
 #: gave Fz 2.4 % and Fx 6.2 % against the 256 x 24 reference, where 2e-4 s gave 2.2 % and
 #: 5.6 % at 1.3 times the cost, and 5e-4 s 2.8 % and 6.9 %, too near the 3 % of Fz)
-COSIM_SETTINGS = Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 4e-4})
+#: and Newton's refresh of its factorization (contraction 0.3, where the standalone runs
+#: keep 0.7: the FMU keeps its factorization across communication steps whose rim motion
+#: it blends anew each time, and on the free-spin cleat at these settings it ran at a
+#: real-time factor of 69 / 65 / 53-57 / 54 / 71 at 0.7 / 0.5 / 0.3 / 0.2 / 0.1, with 2.6 /
+#: 2.4 / 2.0 / 1.9 / 1.6 iterations a step and the same forces)
+COSIM_SETTINGS = Settings().with_(**{"contact.points_per_edge": 8, "solver.dt": 4e-4, "solver.contraction": 0.3})
