@@ -22,7 +22,8 @@ def _id(code):
 
 def test_the_readme_has_its_examples():
     # the examples that the tests below run: one per layer a user meets
-    assert [_id(b) for b in BLOCKS] == ["fmpy", "cosim", "tire_core", "tire_core.tire", "tire_core.tire"]
+    assert [_id(b) for b in BLOCKS] == ["fmpy", "cosim", "tire_core", "tire_core.tire", "tire_core.tire",
+                                        "tire_core.settings"]
 
 
 @pytest.fixture
@@ -44,5 +45,6 @@ def test_a_readme_example_runs(k, folder, request):
         "cosim": lambda: ns["r"].summary["peak Fz [N]"] > 1e3 and (folder / "results").is_dir(),
         "tire_core": lambda: ns["result"].converged,
         "tire_core.tire": lambda: (ns["curve"].force[-1, 2] > 1e3) if "curve" in ns else len(ns["hist"].t) > 10,
+        "tire_core.settings": lambda: ns["prony"].size > 3 and abs(ns["eta"] / 0.15 - 1).max() < 0.05,
     }
     assert checks[_id(code)](), f"README block {k} ran but did not give what it says"
