@@ -3,21 +3,77 @@ resources, the ShellTire FMI layer for linux64 (fmu/native), a manifest of the b
 files (resources/build_manifest.json, so that a process refuses to mix two builds), and
 a validation of the model description with fmpy.
 
-Run: ``python -m fmu build [--out dist/ShellTire.fmu]``.
+The GUID is not pythonfmu's (a new ``uuid1`` at every build): it is a UUID made from
+:func:`source_hash`, the sha256 of every file that goes into the FMU (the slave, the FMI
+adapter and C layer, this builder, ``tire_core``) with the pythonfmu version and the
+build options.  The same sources give the same GUID, so a copy of the FMU extracted
+earlier still instantiates after a rebuild; and :func:`build` does nothing when the FMU
+at ``out`` already has that GUID (its sources have not changed), unless ``force``.
+
+Run: ``python -m fmu build [--out dist/ShellTire.fmu] [--force]``.
 """
 import argparse
+import hashlib
 import shutil
 import sys
 import tempfile
+import uuid
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SLAVE = HERE / "shelltire_slave.py"
 DEFAULT_OUT = Path("dist") / "ShellTire.fmu"
+#: namespace of the GUIDs made from the sources' hash (:func:`source_guid`)
+GUID_NAMESPACE = uuid.UUID("6b1f0c52-3d0e-4c1b-9a51-5e11f1e7e000")
+_IGNORED = ("__pycache__", "*.pyc", "*.nbi", "*.nbc")
 
 
-def build(out=DEFAULT_OUT, native=True, validate=True, quiet=False):
-    """Build the FMU at ``out`` and return its path.
+def _source_files():
+    """(name, path) of every file whose content goes into the FMU."""
+    import tire_core
+    core = Path(tire_core.__file__).resolve().parent
+    from .native import build as native_build
+    files = [("fmu/shelltire_slave.py", SLAVE), ("fmu/build.py", Path(__file__).resolve()),
+             ("fmu/fmi2_capi.py", native_build.ADAPTER_SOURCE), ("fmu/native/fmi2.c", native_build.C_SOURCE),
+             ("fmu/native/fmi2_abi.h", native_build.C_HEADER),
+             ("fmu/native/build.py", Path(native_build.__file__).resolve())]
+    for f in sorted(core.rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts and f.suffix not in (".pyc", ".nbi", ".nbc"):
+            files.append(("tire_core/" + f.relative_to(core).as_posix(), f))
+    return files
+
+
+def source_hash(native=True):
+    """sha256 (hex) of the FMU's sources (:func:`_source_files`, names and contents),
+    the pythonfmu version and the build option ``native``."""
+    import pythonfmu
+    h = hashlib.sha256()
+    h.update(f"pythonfmu {getattr(pythonfmu, '__version__', '?')}; native {bool(native)}\n".encode())
+    for name, path in _source_files():
+        h.update(name.encode() + b"\0")
+        h.update(hashlib.sha256(path.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def source_guid(native=True):
+    """The FMU's GUID: a UUID (version 5) of :func:`source_hash`, in braces-free form."""
+    return str(uuid.uuid5(GUID_NAMESPACE, source_hash(native)))
+
+
+def fmu_guid(path):
+    """The GUID in the modelDescription.xml of the FMU at ``path`` (None if unreadable)."""
+    import zipfile
+    import xml.etree.ElementTree as ET
+    try:
+        with zipfile.ZipFile(path) as z:
+            return ET.fromstring(z.read("modelDescription.xml")).get("guid")
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return None
+
+
+def build(out=DEFAULT_OUT, native=True, validate=True, quiet=False, force=False):
+    """Build the FMU at ``out`` and return its path; when ``out`` already holds the FMU
+    of these sources (its GUID is :func:`source_guid`), keep it, unless ``force``.
 
     ``native``: replace pythonfmu's linux64 library with the ShellTire FMI layer, which
     returns fmi2Error (not fmi2Fatal) for invalid inputs.  ``validate``: check the model
@@ -26,16 +82,23 @@ def build(out=DEFAULT_OUT, native=True, validate=True, quiet=False):
     from pythonfmu.builder import FmuBuilder
     import tire_core
     out = Path(out)
+    guid = source_guid(native)
+    if not force and out.is_file() and fmu_guid(out) == guid:
+        if not quiet:
+            print(f"{out} is up to date (GUID {guid}, from the sources' hash)")
+        return out
     out.parent.mkdir(parents=True, exist_ok=True)
     core = Path(tire_core.__file__).resolve().parent
     with tempfile.TemporaryDirectory(prefix="shelltire_fmu_") as tmp:
         # a clean copy of the package: no byte code, no numba cache files
         pkg = Path(tmp) / "tire_core"
-        shutil.copytree(core, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc"))
-        path = FmuBuilder.build_FMU(SLAVE, dest=out, project_files=[pkg], canGetAndSetFMUstate=True,
+        shutil.copytree(core, pkg, ignore=shutil.ignore_patterns(*_IGNORED))
+        # built next to ``out`` and renamed at the end: a reader never sees a half-built FMU
+        part = out.with_name(f".{out.stem}.building.fmu")
+        path = FmuBuilder.build_FMU(SLAVE, dest=part, project_files=[pkg], canGetAndSetFMUstate=True,
                                     canSerializeFMUstate=True)
     path = Path(path)
-    _add_initial_unknowns(path)
+    _add_initial_unknowns(path, guid)
     if native:
         from .native.build import install_into_fmu
         install_into_fmu(path)
@@ -45,6 +108,7 @@ def build(out=DEFAULT_OUT, native=True, validate=True, quiet=False):
         problems = validate_fmu(str(path))
         if problems:
             raise RuntimeError(f"{path}: the model description has {len(problems)} problem(s):\n" + "\n".join(problems))
+    path = Path(shutil.move(str(path), str(out)))
     if not quiet:
         print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB); model description valid")
     return path
@@ -63,15 +127,18 @@ def _rewrite_zip(path, replace):
     tmp.replace(path)
 
 
-def _add_initial_unknowns(path):
+def _add_initial_unknowns(path, guid=None):
     """List the outputs under ModelStructure/InitialUnknowns, as FMI 2.0 asks for outputs
-    whose initial value is calculated (pythonfmu writes only ModelStructure/Outputs).
+    whose initial value is calculated (pythonfmu writes only ModelStructure/Outputs), and
+    set the GUID to ``guid`` if given (pythonfmu's is a new uuid1 at every build).
     (resources/guid.txt, the GUID for our FMI layer's check, is written with that layer
     by :func:`fmu.native.build.install_into_fmu`.)"""
     import zipfile
     import xml.etree.ElementTree as ET
     with zipfile.ZipFile(path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
+    if guid is not None:
+        root.set("guid", str(guid))
     ms = root.find("ModelStructure")
     outs = ms.find("Outputs")
     if ms.find("InitialUnknowns") is None and outs is not None:
@@ -110,9 +177,10 @@ def main(argv=None):
     b.add_argument("--out", default=str(DEFAULT_OUT), help="FMU file to write")
     b.add_argument("--no-native", action="store_true",
                    help="keep pythonfmu's own FMI library (every Python error then becomes fmi2Fatal)")
+    b.add_argument("--force", action="store_true", help="build even if OUT is the FMU of the current sources")
     a = ap.parse_args(argv)
     try:
-        build(a.out, native=not a.no_native)
+        build(a.out, native=not a.no_native, force=a.force)
     except Exception as exc:   # a command line tool: say what went wrong, exit non-zero
         print(f"error: {exc}", file=sys.stderr)
         return 1
