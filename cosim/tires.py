@@ -62,9 +62,14 @@ class FmuTire:
         FMU parameters by name (``{"mesh.n_around": 48, "road.type": "cleat", ...}``).
     unzip_dir : path, optional
         Where the FMU is extracted (default: a cache directory, see :func:`unzip_cached`).
+    logging : bool
+        fmi2Instantiate's loggingOn: with it the FMU's OK-level records arrive too, among
+        them its initialization stages (``init stage: ...``, :meth:`stages`).
+    on_log : callable(status, text), optional
+        Called with each log record as it arrives (all are also kept in ``log``).
     """
 
-    def __init__(self, fmu, parameters=None, instance_name="tire", unzip_dir=None, logging=False):
+    def __init__(self, fmu, parameters=None, instance_name="tire", unzip_dir=None, logging=False, on_log=None):
         from fmpy import read_model_description
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
@@ -81,7 +86,11 @@ class FmuTire:
         def logger(env, name, status, category, message):
             # the text comes as the format with '%' doubled; no fmpy logger proxy, which
             # is one per process and would dangle once this instance is collected
-            self.log.append((int(status), message.decode(errors="replace").replace("%%", "%")))
+            text = message.decode(errors="replace").replace("%%", "%")
+            self.log.append((int(status), text))
+            if self.on_log is not None:
+                self.on_log(int(status), text)
+        self.on_log = on_log
         self._cb = fmi2CallbackFunctions()
         self._cb.logger = fmi2CallbackLoggerTYPE(logger)
         self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
@@ -138,6 +147,11 @@ class FmuTire:
         values = dict(zip(REAL_OUTPUTS, self._call(self.s.getReal, self._out)))
         values.update(zip(INTEGER_OUTPUTS, self._call(self.s.getInteger, self._iout)))
         return _outputs(values)
+
+    def stages(self):
+        """The FMU's initialization stage records received so far (texts after
+        ``init stage: ``), oldest first."""
+        return [m.split("init stage: ", 1)[1] for _, m in self.log if m.startswith("init stage: ")]
 
     def get_state(self):
         return self._call(self.s.getFMUstate)

@@ -222,19 +222,41 @@ class ShellTire(Fmi2Slave):
 
     # -- life cycle ----------------------------------------------------------------------------
     def exit_initialization_mode(self):
+        """Build the mesh, inflate, press down; each stage is logged (category logAll,
+        status OK) with its wall time and the part of it numba spent compiling kernels
+        (none when they come from the disk cache).  The records reach the importer's
+        logger when this call returns (FMI 2.0 has no way to report during a call)."""
         t0 = time.perf_counter()
         from tire_core.interface import build_element
-        self.element = build_element(self.par, self._bundled_definition())
         load = self.par["init.vertical_load"]
-        self.element.initialize(*self._rim_inputs(), t=self._start_time,
-                                vertical_load=load if load > 0 else None)
+        with _CompileClock() as clock:
+            self.element = build_element(self.par, self._bundled_definition())
+            m = self.element.model
+            self._stage(f"mesh {self.par['mesh.n_around']} x {self.par['mesh.n_across']} built ({m.n_elements} "
+                        f"elements, {m.n_dof} unknowns)", t0, clock)
+            t1 = time.perf_counter()
+            self.element.inflate()
+            self._stage(f"inflated to {self.element.pressure_value:g} Pa (unloaded radius "
+                        f"{self.element.unloaded_radius * 1e3:.1f} mm)", t1, clock)
+            t2 = time.perf_counter()
+            self.element.initialize(*self._rim_inputs(), t=self._start_time,
+                                    vertical_load=load if load > 0 else None)
+            what = (f"pressed down to the vertical load {load:g} N" if load > 0 else "placed at the rim pose")
+            self._stage(f"{what} (rim height {self.element.initial_position[2]:.5f} m, "
+                        f"{self.element.static_iterations} Newton iterations)", t2, clock)
         self.inp["rim.pos.z"] = float(self.element.initial_position[2])
         self._publish()
         self.initialized = True
         self.out["solver.init_time"] = time.perf_counter() - t0
-        m = self.element.model
         self.log(f"ShellTire initialized in {self.out['solver.init_time']:.1f} s: {m.n_elements} elements, "
                  f"{m.n_dof} unknowns, static rim force z {self.out['rim.force.z']:.1f} N",
+                 Fmi2Status.ok, "logAll")
+
+    def _stage(self, what, since, clock):
+        """Log one initialization stage: ``init stage: <what> in <s> s (<s> s compiling kernels)``."""
+        compiled = clock.take()
+        self.log(f"init stage: {what} in {time.perf_counter() - since:.1f} s"
+                 + (f" ({compiled:.1f} s of it compiling numba kernels)" if compiled >= 0.05 else ""),
                  Fmi2Status.ok, "logAll")
 
     def _bundled_definition(self):
@@ -270,11 +292,20 @@ class ShellTire(Fmi2Slave):
         if abs(current_time - t) > 1e-9 * max(1.0, abs(t)):
             raise ValueError(f"do_step at t = {current_time!r} s, but the FMU is at t = {t!r} s; restore a state "
                              f"with fmi2SetFMUstate to go back")
+        first = not getattr(self, "_stepped", False)
+        w = time.perf_counter()
         try:
-            self.element.advance(step_size, *self._rim_inputs())
+            if first:       # the first step compiles (or loads) the dynamics' kernels: say so
+                with _CompileClock() as clock:
+                    self.element.advance(step_size, *self._rim_inputs())
+            else:
+                self.element.advance(step_size, *self._rim_inputs())
         except ConvergenceError as exc:
             self.log(f"step discarded: {exc}", Fmi2Status.discard)
             return False
+        if first:
+            self._stepped = True
+            self._stage("first step", w, clock)
         self._publish()
         return True
 
@@ -368,6 +399,47 @@ class ShellTire(Fmi2Slave):
             if isinstance(v, float) and not math.isfinite(v):
                 raise ValueError(f"ShellTire FMU state parameter {k} = {v!r} is not finite")
         return SlaveState(es, inputs, initialized, params, settings, t)
+
+
+class _CompileClock:
+    """Wall time numba spends compiling kernels (``numba:compile`` events, which a load
+    from the disk cache does not raise) while the context is open; :meth:`take` returns
+    the time since the last take.  Without numba's event API it counts nothing."""
+
+    def __init__(self):
+        self.total, self._taken, self._depth, self._start, self._listener = 0.0, 0.0, 0, 0.0, None
+
+    def __enter__(self):
+        try:
+            from numba.core import event
+        except ImportError:
+            return self
+        clock = self
+
+        class Listener(event.Listener):
+            def on_start(self, ev):
+                if clock._depth == 0:
+                    clock._start = time.perf_counter()
+                clock._depth += 1
+
+            def on_end(self, ev):
+                clock._depth -= 1
+                if clock._depth == 0:
+                    clock.total += time.perf_counter() - clock._start
+
+        self._listener = Listener()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, *exc):
+        if self._listener is not None:
+            from numba.core import event
+            event.unregister("numba:compile", self._listener)
+        return False
+
+    def take(self):
+        new, self._taken = self.total - self._taken, self.total
+        return new
 
 
 def _differences(stored, here):
