@@ -288,11 +288,24 @@ class TireForceElement(TireOnRim):
 
     def _deflection(self, st, c):
         """Tire deflection [m]: unloaded radius minus the height of the rim centre above
-        the lowest point of the outer surface (so a cleat under the centre, which the
-        tread wraps, does not count; 0 in the air up to the spin's growth).  It is the
-        rim travel less the contact penetration (about 0.4 mm at the rated load)."""
+        the reference level, the lower of the lowest point of the outer surface and the
+        road level there: on a cleat road the ground the cleat stands on, on any other
+        road the road under that point.  In contact on a flat road it is the rim travel
+        less the contact penetration (about 0.4 mm at the rated load).  A cleat, which
+        the tread wraps or bridges, does not count: where the tread lifts off the ground
+        beside it (the tire carried by the cleat), the level stays the ground, not the
+        lifted tread or the cleat's top, so the deflection does not jump as the cleat
+        passes under the centre.  In the air it is minus the clearance (up to the spin's
+        growth)."""
+        from .road import Cleat
         chi_z = st.X[:, 2] + self._half_thickness * st.D[:, 2]
-        return float(self.unloaded_radius - (c[2] - chi_z.min()))
+        low = int(np.argmin(chi_z))
+        if isinstance(self.road, Cleat):
+            level = float(self.road.params[4])           # z0: the ground beside the cleat
+        else:
+            chi = st.X[low] + self._half_thickness[low] * st.D[low]
+            level = float(np.asarray(self.road.height(np.array([chi[0]]), np.array([chi[1]]))).ravel()[0])
+        return float(self.unloaded_radius - (c[2] - min(float(chi_z[low]), level)))
 
     # -- state ------------------------------------------------------------------------------
     def get_state(self):
