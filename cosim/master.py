@@ -116,13 +116,16 @@ class Master:
         self.tire_wall = 0.0      # of it inside the tire [s]
 
     # -- set-up ---------------------------------------------------------------------------
-    def initialize(self, speed=None, x0=0.0, drop_height=None, omega=None, t0=0.0, ground=0.0):
+    def initialize(self, speed=None, x0=0.0, drop_height=None, omega=None, t0=0.0, ground=0.0, say=None):
         """Start the tire and the vehicle together.
 
         Default: static equilibrium, the tire pressed statically with the weight of the
         quarter vehicle (the tire finds the rim height).  With ``drop_height`` [m]: at rest
         in the air, the tread that far above the road (height ``ground`` under the
-        wheel).  The spin starts at free rolling, ``v / (R0 - d/3)``, with the unloaded
+        wheel), the suspension spring at its free length (no preload: the whole vehicle
+        starts in free fall, a_s = a_u = -g, not with the unsprung mass thrown down by
+        the spring's static preload).  ``say(text)``, if given, is told what each stage
+        is before it starts.  The spin starts at free rolling, ``v / (R0 - d/3)``, with the unloaded
         radius R0 from a first initialization of the tire in the air (then reset) and
         the static deflection d estimated with the stiffness guess of
         :data:`tire_core.settings.VERTICAL_STIFFNESS_GUESS`, 250 N/mm (or ``omega`` if
@@ -131,20 +134,29 @@ class Master:
         v = self.vehicle.prescribed_speed(t0) if speed is None else speed
         v = 0.0 if (v is None or drop_height is not None) else float(v)
         self.t0 = float(t0)
+        say = say or (lambda text: None)
         q = [1.0, 0.0, 0.0, 0.0]
+        say("tire: first initialization, in the air, for the unloaded radius (mesh, numba kernels compiled or "
+            "loaded from the cache, inflation) ...")
         probe = self.tire.initialize([x0, 0.0, ground + 2.0], q, [0, 0, 0], [0, 0, 0], t0=t0)
         R0 = probe["unloaded_radius"]
         self.tire.reset()
         W = self.vehicle.weight
         w = v / (R0 - W / VERTICAL_STIFFNESS_GUESS / 3.0) if omega is None else float(omega)
+        veh = self.vehicle
         if drop_height is None:
+            say(f"tire: initialization on the road (inflation, press-down to the quarter vehicle's weight "
+                f"{W:.0f} N) ...")
             out = self.tire.initialize([x0, 0.0, ground + R0], q, [v, 0, 0], [0, w, 0], t0=t0, vertical_load=W)
             z = out["rim_height"]
+            offset = 0.0
         else:
+            say(f"tire: initialization {float(drop_height) * 1e3:g} mm above the road (inflation) ...")
             z = ground + R0 + float(drop_height)
             out = self.tire.initialize([x0, 0.0, z], q, [v, 0, 0], [0, w, 0], t0=t0)
+            offset = veh.sprung_mass * veh.gravity / veh.spring      # the spring at its free length
         self.unloaded_radius = R0
-        self.y = self.vehicle.initial_state(z, speed=v, omega=w, x=x0)
+        self.y = self.vehicle.initial_state(z, speed=v, omega=w, x=x0, body_offset=offset)
         self.out = out
         self.prev_force = out["force"].copy()
         self.prev_moment = out["moment"].copy()
@@ -219,20 +231,29 @@ class Master:
         hp = self._interval(t, 0.5 * h, level + 1, hprev)
         return self._interval(t + 0.5 * h, 0.5 * h, level + 1, hp)
 
-    def run(self, t_end, progress=None):
-        """Run to ``t_end``: ``n = round((t_end - t0) / H)`` steps."""
-        n = int(round((t_end - self.t0) / self.H))
+    def run(self, t_end, progress=None, stop=None):
+        """Run on to ``t_end``: to communication point ``round((t_end - t0) / H)`` from
+        the current one (so ``run`` may be called again to go on).  ``stop(record)``, if
+        given, is asked after each step and ends the run early when it returns True
+        (``self.stopped`` says so)."""
+        n = int(round((t_end - self.t0) / self.H)) - self.k
         if n < 1:
-            raise ValueError(f"t_end = {t_end!r} is less than one step {self.H:g} s after t0 = {self.t0:g} s")
+            raise ValueError(f"t_end = {t_end!r} is less than one step {self.H:g} s after t = "
+                             f"{self.t0 + self.k * self.H:g} s")
         w = time.perf_counter()
         tire0 = self.tire.wall
-        hprev = 0.0
+        hprev = getattr(self, "_hprev", 0.0)
+        self.stopped = False
         for _ in range(n):
             t = self.t0 + self.k * self.H
             hprev = self._interval(t, self.H, 0, hprev)
             self.k += 1
             if progress is not None:
                 progress(1)
+            if stop is not None and stop(self.record):
+                self.stopped = True
+                break
+        self._hprev = hprev
         self.wall += time.perf_counter() - w
         self.tire_wall += self.tire.wall - tire0
         return self.record

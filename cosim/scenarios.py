@@ -6,9 +6,12 @@
   settling to static equilibrium;
 * :func:`sine` -- a sine road; :func:`random_road` -- an ISO 8608 random road.
 
-Each writes ``<name>.csv`` (the recorder's columns), ``<name>.png`` (wheel forces Fx, Fz,
-sprung and unsprung accelerations, tire deflection against time) and
-``<name>_summary.json``, prints the summary, and shows a progress bar.  From the command
+Each writes ``<name>.csv`` (the recorder's columns), ``<name>.png`` (wheel forces Fz, Fx,
+sprung and unsprung accelerations each on its own axis, tire deflection against time,
+with a distance axis, the cleat's entry and exit marked) and ``<name>_summary.json``,
+prints each initialization stage with its time, then a progress bar (started after
+the first step, which compiles), then the summary.  The cleat run goes on until the
+response has settled after the cleat (:data:`SETTLE`).  From the command
 line: ``python -m cosim cleat`` (see ``python -m cosim --help``).
 """
 import json
@@ -89,33 +92,128 @@ def ensure_fmu(fmu=None, build=True):
     return DEFAULT_FMU
 
 
+def _say(text):
+    print(text, flush=True)
+
+
+def cleat_passage(road, rim_height, unloaded_radius, ground=0.0):
+    """Wheel-centre positions x [m] at which the cleat enters and leaves the tire: where
+    the unloaded tire's circle, at the static rim height, meets the cleat's top at its
+    leading and trailing edge (None for a road without a cleat)."""
+    if road.get("road.type") != "cleat":
+        return None
+    h, w, xc = road.get("road.height", 0.010), road.get("road.width", 0.020), road.get("road.x", 0.0)
+    above = rim_height - ground - h
+    reach = math.sqrt(max(unloaded_radius ** 2 - above ** 2, 0.0))
+    return xc - 0.5 * w - reach, xc + 0.5 * w + reach
+
+
+#: the settling criterion of the cleat run (:func:`settled`): a window [s] (longer than a
+#: wheel-hop period, 84 ms) after the cleat has left the tire; ``fraction`` and ``floor``
+#: (of the weight) bound what is left of the transient; ``steady``: what is left may be
+#: the steady rolling ripple of the mesh instead, if it no longer decays (at least
+#: ``steady`` of the window before) and is below ``ripple`` of the excursion; ``cap``:
+#: the longest run after the cleat has left the tire [s]
+SETTLE = {"window": 0.1, "fraction": 0.05, "floor": 0.01, "steady": 0.85, "ripple": 0.25, "cap": 0.5}
+
+
+def _ptp_detrended(t, f):
+    """max - min of ``f`` less its least-squares line in ``t``."""
+    t = np.asarray(t) - t[0]
+    f = np.asarray(f)
+    return float(np.ptp(f - np.polyval(np.polyfit(t, f, 1), t)))
+
+
+def settled(rec, t_exit, weight, window=SETTLE["window"], fraction=SETTLE["fraction"], floor=SETTLE["floor"],
+            steady=SETTLE["steady"], ripple=SETTLE["ripple"]):
+    """True when the cleat's response is over, from the last ``window`` [s], all after
+    ``t_exit``: for both Fz and Fx, less their least-squares line (the body's slow
+    1.2 Hz motion), the variation (max - min) is at most ``max(fraction * excursion,
+    floor * weight)`` (the excursion being the force's largest departure from its value
+    at the start), or it has stopped decaying (at least ``steady`` times that of the
+    window before, which also lies after ``t_exit``) at no more than ``ripple`` times
+    the excursion: the steady ripple of rolling on the mesh, not the cleat."""
+    t = rec.columns["t [s]"]
+    if t[-1] - window < t_exit:
+        return False
+    n = 1
+    while n < len(t) and t[-1 - n] >= t[-1] - window:
+        n += 1
+    before = t[-1] - 2 * window >= t_exit and len(t) >= 2 * n
+    for name in ("Fz [N]", "Fx [N]"):
+        col = rec.columns[name]
+        excursion = float(np.max(np.abs(np.asarray(col) - col[0])))
+        last = _ptp_detrended(t[-n:], col[-n:])
+        if last <= max(fraction * excursion, floor * weight):
+            continue
+        if before and last <= ripple * excursion and last >= steady * _ptp_detrended(t[-2 * n:-n], col[-2 * n:-n]):
+            continue
+        return False
+    return True
+
+
 def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=None, mesh=DEFAULT_MESH, step=1e-3,
         coupling="gauss-seidel", iterate=False, fmu=None, build=True, direct=False, tire_parameters=None,
-        progress=True, plot=True, ground=0.0):
+        progress=True, plot=True, ground=0.0, settle=None):
     """Run one scenario; see the module docstring.  ``direct=True`` calls the solver
-    directly instead of through the FMU (the monolithic path, same parameters)."""
+    directly instead of through the FMU (the monolithic path, same parameters).
+
+    ``settle`` (a dict like :data:`SETTLE`, on a cleat road): end the run as soon as the
+    response has :func:`settled` after the cleat has left the tire, at most ``cap`` [s]
+    after that (and never after ``t_end``).  With ``progress`` each initialization
+    stage is printed (the FMU's own stage times included), the first step (which
+    compiles the dynamics' kernels) is timed on its own, and the bar starts after it."""
+    say = _say if progress else (lambda text: None)
     vehicle = vehicle or QuarterCar(speed=speed)
     params = _tire_parameters(mesh, road, tire_parameters)
-    tire = DirectTire(params) if direct else FmuTire(ensure_fmu(fmu, build), params, instance_name=name)
+
+    def on_log(status, text):
+        if text.startswith("init stage: "):
+            say("  FMU: " + text[len("init stage: "):])
+    tire = (DirectTire(params) if direct else
+            FmuTire(ensure_fmu(fmu, build), params, instance_name=name, logging=True, on_log=on_log))
     master = Master(vehicle, tire, step=step, coupling=coupling, iterate=iterate)
     t0 = time.perf_counter()
-    master.initialize(x0=x0, drop_height=drop_height, ground=ground)
+    say(f"{name}: initializing the quarter vehicle and the tire ({'direct' if direct else 'FMU'}, mesh "
+        f"{params['mesh.n_around']} x {params['mesh.n_across']})")
+    master.initialize(x0=x0, drop_height=drop_height, ground=ground, say=say)
     t_init = time.perf_counter() - t0
+    say(f"{name}: initialized in {t_init:.1f} s")
+    passage = cleat_passage(road, master.out["rim_height"], master.unloaded_radius, ground)
+    stop = None
+    if settle is not None and passage is not None and speed:
+        cfg = dict(SETTLE, **settle)
+        t_exit = (passage[1] - x0) / speed
+        t_end = min(t_end, t_exit + cfg["cap"])
+        kw = {k: cfg[k] for k in ("window", "fraction", "floor", "steady", "ripple")}
+        stop = lambda rec: settled(rec, t_exit, vehicle.weight, **kw)          # noqa: E731
     n = int(round(t_end / step))
     bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=n, desc=name, unit="step", leave=True)
-        except ImportError:           # tqdm is an extra: run without a bar
-            bar = None
     try:
-        rec = master.run(t_end, progress=None if bar is None else bar.update)
+        w = time.perf_counter()
+        say(f"{name}: first step (compiles or loads the dynamics' kernels) ...")
+        master.run(step, stop=stop)
+        t_first = time.perf_counter() - w
+        say(f"{name}: first step in {t_first:.1f} s")
+        if progress and n > 1 and not master.stopped:
+            try:
+                from tqdm import tqdm
+                bar = tqdm(total=n, initial=1, desc=name + (" (stops when settled)" if stop else ""), unit="step",
+                           leave=True)
+            except ImportError:           # tqdm is an extra: run without a bar
+                bar = None
+        if n > 1 and not master.stopped:
+            master.run(t_end, progress=None if bar is None else bar.update, stop=stop)
     finally:
         if bar is not None:
             bar.close()
         tire.close()
-    summary = summarize(name, rec, master, vehicle, t_init)
+    rec = master.record
+    summary = summarize(name, rec, master, vehicle, t_init, speed=speed, params=params, passage=passage, x0=x0,
+                        settle=None if stop is None else cfg, drop=drop_height is not None)
+    summary["first step wall [s]"] = t_first
+    if not direct:
+        summary["FMU initialization stages"] = tire.stages()
     summary["Fx caveat"] = fx_caveat(params)
     result = ScenarioResult(name, rec, summary)
     if out is not None:
@@ -126,27 +224,70 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
         result.files.append(out / f"{name}_summary.json")
         if plot:
             result.files.append(plot_record(rec, out / f"{name}.png", title=summary["title"],
-                                            caveat=summary["Fx caveat"]))
+                                            caveat=summary["Fx caveat"], passage=passage, x0=x0,
+                                            cleat_x=road.get("road.x") if passage else None,
+                                            note=summary["output sampling"]))
     return result
 
 
-def summarize(name, rec, master, vehicle, t_init):
+def substep(params):
+    """The FMU's internal step [s] for these parameters."""
+    return float(params.get("solver.dt", COSIM_SETTINGS.solver.dt))
+
+
+def summarize(name, rec, master, vehicle, t_init, speed=None, params=None, passage=None, x0=0.0, settle=None,
+              drop=False):
     t = rec.array("t [s]")
     Fz, Fx = rec.array("Fz [N]"), rec.array("Fx [N]")
+    a_s, a_u = rec.array("a_s [m/s^2]"), rec.array("a_u [m/s^2]")
     sim = float(t[-1] - t[0])
     tm = master.timing()
-    s = {"title": name, "simulated [s]": sim, "communication step [s]": master.H, "coupling": master.coupling,
+    params = params or {}
+    dt = substep(params)
+    sub = max(1, int(math.ceil(master.H / dt * (1 - 1e-12))))
+    mesh = f"{params.get('mesh.n_around', DEFAULT_MESH[0])} x {params.get('mesh.n_across', DEFAULT_MESH[1])}"
+    title = (f"{name}: mesh {mesh}" + (f", {speed * 3.6:g} km/h" if speed else "") +
+             f", communication step {master.H * 1e3:g} ms, FMU step {dt * 1e3:g} ms")
+    s = {"title": title, "simulated [s]": sim, "communication step [s]": master.H, "coupling": master.coupling,
          "iterate": master.iterate, "weight (m_s + m_u) g [N]": vehicle.weight,
-         "peak Fz [N]": float(Fz.max()), "min Fz [N]": float(Fz.min()), "final Fz [N]": float(Fz[-1]),
-         "Fx range [N]": [float(Fx.min()), float(Fx.max())],
-         "peak |a_s| [m/s^2]": float(np.abs(rec.array("a_s [m/s^2]")).max()),
-         "peak |a_u| [m/s^2]": float(np.abs(rec.array("a_u [m/s^2]")).max()),
-         "max tire deflection [m]": float(rec.array("tire deflection [m]").max()),
-         "steps": master.steps, "discarded steps": master.discards,
-         "coupling iterations per step": master.coupling_iterations / max(master.steps, 1),
-         "unconverged coupling steps": master.unconverged, "initialization wall [s]": t_init,
-         "run wall [s]": tm["wall"], "real-time factor": tm["wall"] / sim if sim > 0 else float("nan"),
-         "share of wall time in the master": tm["master_share"]}
+         "output sampling": (f"every communication step ({master.H * 1e3:g} ms); the FMU integrates it in {sub} "
+                             f"substep(s) of {master.H / sub * 1e3:.3g} ms, which FMI 2.0 co-simulation does not "
+                             f"output (a smaller --step samples them, at the cost of more exchanges)"
+                             if sub > 1 else f"every communication step ({master.H * 1e3:g} ms), the FMU's own step")}
+    keep = np.ones(len(t), bool)
+    if drop:
+        # in the air the tire carries nothing; the results are those of the landing
+        touch = np.flatnonzero(rec.array("contact Fz [N]") > 0.0)
+        s["touchdown [s]"] = float(t[touch[0]]) if touch.size else None
+        keep = t >= (t[touch[0]] if touch.size else np.inf)
+        if not keep.any():
+            keep[:] = True
+    s.update({"peak Fz [N]": float(Fz.max()), "min Fz [N]": float(Fz.min())})
+    if passage is not None and speed:
+        s["cleat enters, leaves the tire at [s]"] = [float((passage[0] - x0) / speed), float((passage[1] - x0) / speed)]
+    if settle is not None:
+        last = t >= t[-1] - settle["window"]
+        s["settled"] = bool(master.stopped)
+        s["end"] = ((f"settled at {t[-1]:.3g} s: over the last {settle['window']:g} s Fz and Fx, less their trend, "
+                     f"varied by less than {settle['fraction']:.0%} of their excursions (or {settle['floor']:.0%} of "
+                     f"the weight), or no longer decayed, below {settle['ripple']:.0%} of them (rolling ripple)")
+                    if master.stopped else
+                    f"not settled {settle['cap']:g} s after the cleat left the tire (the cap): the run stops there")
+        s["settled Fz (mean over the last window) [N]"] = float(Fz[last].mean())
+    elif drop:
+        s["final Fz [N]"] = float(Fz[-1])
+    else:
+        s["end"] = "the distance asked for (the excitation goes on to the end: no settled value)"
+    s.update({
+        "Fx range [N]": [float(Fx.min()), float(Fx.max())],
+        ("peak |a_s| after touchdown [m/s^2]" if drop else "peak |a_s| [m/s^2]"): float(np.abs(a_s[keep]).max()),
+        ("peak |a_u| after touchdown [m/s^2]" if drop else "peak |a_u| [m/s^2]"): float(np.abs(a_u[keep]).max()),
+        "max tire deflection [m]": float(rec.array("tire deflection [m]").max()),
+        "steps": master.steps, "discarded steps": master.discards,
+        "coupling iterations per step": master.coupling_iterations / max(master.steps, 1),
+        "unconverged coupling steps": master.unconverged, "initialization wall [s]": t_init,
+        "run wall [s]": tm["wall"], "real-time factor": tm["wall"] / sim if sim > 0 else float("nan"),
+        "share of wall time in the master": tm["master_share"]})
     return s
 
 
@@ -156,7 +297,8 @@ def print_summary(s):
         if isinstance(v, float):
             v = f"{v:.6g}"
         elif isinstance(v, list):
-            v = ", ".join(f"{x:.6g}" for x in v)
+            v = ", ".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in v)
+            v = v if len(v) < 200 else v[:200] + " ..."
         print(f"  {k:<{w}}  {v}")
 
 
@@ -172,47 +314,72 @@ def fx_caveat(params):
             f"'Accuracy and cost'")
 
 
-def plot_record(rec, path, title="", caveat=""):
+def plot_record(rec, path, title="", caveat="", passage=None, x0=0.0, cleat_x=None, note=""):
+    """Fz, Fx, the sprung and the unsprung acceleration (each on its own axis) and the
+    tire deflection against time; the cleat's entry and exit into the tire marked
+    (``passage``: wheel-centre x of both), a distance axis on top when the wheel moves
+    (the wheel centre's x less ``cleat_x`` when given), ``note`` under the plot."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     t = rec.array("t [s]") * 1e3
-    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
-    ax[0].plot(t, rec.array("Fz [N]") / 1e3, label="Fz")
-    ax[0].set_ylabel("Fz [kN]")
-    ax[1].plot(t, rec.array("Fx [N]") / 1e3, color="C1", label="Fx")
-    ax[1].set_ylabel("Fx [kN]")
+    x = rec.array("x [m]")
+    fig, ax = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    panels = [("Fz [N]", 1e-3, "Fz [kN]", "C0"), ("Fx [N]", 1e-3, "Fx [kN]", "C1"),
+              ("a_s [m/s^2]", 1.0, "sprung acc. [m/s²]", "C4"), ("a_u [m/s^2]", 1.0, "unsprung acc. [m/s²]", "C3"),
+              ("tire deflection [m]", 1e3, "tire deflection [mm]", "C2")]
+    for a, (col, scale, label, color) in zip(ax, panels):
+        a.plot(t, rec.array(col) * scale, color=color, lw=1.0)
+        a.set_ylabel(label)
+        a.grid(True, alpha=0.3)
     if caveat:
         ax[1].text(0.01, 0.97, caveat, transform=ax[1].transAxes, va="top", fontsize=7, color="C3",
                    bbox=dict(facecolor="white", alpha=0.8, edgecolor="C3"))
-    ax[2].plot(t, rec.array("a_s [m/s^2]"), label="sprung")
-    ax[2].plot(t, rec.array("a_u [m/s^2]"), label="unsprung")
-    ax[2].set_ylabel("vertical acceleration [m/s²]")
-    ax[2].legend()
-    ax[3].plot(t, rec.array("tire deflection [m]") * 1e3, color="C2")
-    ax[3].set_ylabel("tire deflection [mm]")
-    ax[3].set_xlabel("t [ms]")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-    ax[0].set_title(f"{title}: wheel forces (tire on rim, ISO 8855)")
-    fig.tight_layout()
+    moving = len(x) > 1 and np.all(np.diff(x) > 0)
+    if passage is not None and moving:
+        for k, (xe, label) in enumerate(zip(passage, ("cleat enters the tire", "cleat leaves the tire"))):
+            te = float(np.interp(xe, x, t))
+            if t[0] <= te <= t[-1]:
+                for a in ax:
+                    a.axvline(te, color="k", ls="--" if k == 0 else ":", lw=0.9)
+                ax[0].text(te, 0.02, " " + label, transform=ax[0].get_xaxis_transform(), fontsize=7,
+                           rotation=90, va="bottom", ha="right")
+    ax[-1].set_xlabel("t [ms]")
+    if moving:
+        ref = cleat_x if cleat_x is not None else x[0]
+        sec = ax[0].secondary_xaxis("top", functions=(lambda tt: np.interp(tt, t, x - ref),
+                                                      lambda xx: np.interp(xx, x - ref, t)))
+        sec.set_xlabel("wheel centre x − cleat centre [m]" if cleat_x is not None else "distance travelled [m]")
+    fig.suptitle(title + "\nwheel forces on the rim (ISO 8855), vertical accelerations, tire deflection", fontsize=9)
+    if note:
+        fig.text(0.01, 0.005, "Sampling: " + note, fontsize=6.5, wrap=True)
+    fig.tight_layout(rect=(0, 0.025, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
 # -- the scenarios ---------------------------------------------------------------------------
-def cleat(speed_kmh=20.0, height=0.010, width=0.020, approach=0.25, beyond=0.30, **kw):
+def cleat(speed_kmh=20.0, height=0.010, width=0.020, approach=0.25, beyond=None, settle=None, **kw):
     """Over a cleat ``height`` x ``width`` [m] at ``speed_kmh``: the cleat ``approach`` [m]
-    ahead of the wheel centre at the start, the run ends when it is ``beyond`` [m]
-    behind it."""
+    ahead of the wheel centre at the start.  With ``beyond`` [m] the run ends when the
+    cleat is that far behind the wheel centre; by default (``beyond=None``) it ends when
+    the response has settled after the cleat has left the tire (:func:`settled`, with
+    :data:`SETTLE` updated by ``settle``), at most ``SETTLE["cap"]`` s after that."""
     v = check_number("speed_kmh", speed_kmh, unit="km/h") / 3.6
-    for name, value in (("height", height), ("width", width), ("approach", approach), ("beyond", beyond)):
+    for name, value in (("height", height), ("width", width), ("approach", approach)):
         check_number(name, value, unit="m")
-    _check_run(kw, (approach + beyond) / v)
+    if beyond is not None:
+        check_number("beyond", beyond, unit="m")
+        t_end, settle = (approach + beyond) / v, None
+    else:
+        settle = dict(SETTLE, **(settle or {}))
+        # the longest the run can be: the cleat leaves a tire of up to 0.5 m radius, then the cap
+        t_end = (approach + 0.5 * width + 0.5) / v + settle["cap"]
+    _check_run(kw, t_end)
     road = {"road.type": "cleat", "road.height": height, "road.width": width, "road.x": approach}
     name = kw.pop("name", f"cleat_{speed_kmh:g}kmh")
-    return run(name, road, (approach + beyond) / v, v, **kw)
+    return run(name, road, t_end, v, settle=settle, **kw)
 
 
 def drop(height=0.02, duration=0.6, vehicle=None, **kw):
