@@ -31,7 +31,7 @@ def _spec(values=None, start=START, targets=None, **ident):
                                                             "initial": start["regions.sidewall_*.thickness"]}},
             "targets": targets or [
                 {"name": "growth", "measure": "radius_growth", "value": values["growth"], "unit": "mm/bar",
-                 "pressures": [1.0e5, 2.0e5, 3.0e5]},
+                 "pressures": [1.0e5, 3.0e5]},
                 {"name": "Fz15", "measure": "load_deflection", "value": values["Fz15"], "unit": "N",
                  "deflection": 0.015}]}
     return spec
@@ -42,7 +42,7 @@ def recovered():
     """Targets made by the model at TRUE, fitted from START."""
     made = evaluate(parse_targets(_spec()), [TRUE[k] for k in TRUE])
     assert made["error"] is None
-    spec = _spec(made["values"], fd_step=0.01)
+    spec = _spec(made["values"], fd_step=0.01, gtol=1e-6)
     spec["targets"].append({"name": "kz", "measure": "vertical_stiffness", "value": 300.0, "unit": "N/mm",
                             "fit": False})
     problem = parse_targets(spec)
@@ -131,6 +131,7 @@ def _bad(mutate):
     (lambda s: s["parameters"].update({"materials.tread.E9": {"bounds": [1, 2]}}), ["no key 'E9'", "E1"]),
     (lambda s: s["identify"].update(mesh=[24]), ["mesh = [24]", "n_around"]),
     (lambda s: s["identify"].update(tyre="x"), ["unknown keys ['tyre']", "tire"]),
+    (lambda s: s["identify"].update(rig={"press_steps": 2.5}), ["rig.press_steps = 2.5", "integer"]),
     (lambda s: s["identify"].update(settings={"dampin": 1.0}), ["settings", "dampin"]),
     (lambda s: s["identify"].update(tire="missing.toml"), ["missing.toml", "cannot read"]),
     (lambda s: s.pop("parameters"), ["no [parameters.NAME]"]),
@@ -222,3 +223,22 @@ def test_write_gives_the_three_files(recovered, tmp_path):
     paths = write(res, tmp_path)
     assert sorted(p.split("/")[-1] for p in paths.values()) == ["fitted.toml", "report.json", "report.md"]
     assert "kz" in (tmp_path / "report.md").read_text()
+
+
+def test_a_failing_trial_point_is_rejected_not_fatal():
+    # nu12 above about 2.5 makes the tread's compliance indefinite (MaterialError): the
+    # forward difference from 2.0 fails and is taken backwards; a trial step there gets a
+    # huge residual, which the trust region rejects
+    spec = _spec()
+    spec["identify"]["fd_step"] = 0.2
+    spec["parameters"] = {"materials.tread.nu12": {"bounds": [0.1, 3.5], "initial": 2.0}}
+    spec["targets"] = spec["targets"][:1]
+    obj = Objective(parse_targets(spec))
+    z = np.array([obj.p.parameters[0].to_unit(2.0)])
+    obj.run([z], None)
+    J = obj.jac(z)
+    assert np.all(np.isfinite(J)) and len(obj.failed) == 1
+    assert "materials.tread.nu12 = 2.68" in obj.failed[0] and "not positive definite" in obj.failed[0]
+    from tire_core.identify.fit import FAILED_RESIDUAL
+    assert obj.fun(z + 0.2)[0] == FAILED_RESIDUAL                     # cached: not evaluated again
+    assert obj.count == 3

@@ -95,7 +95,7 @@ def evaluate(problem, values, names=None):
     t0 = time.perf_counter()
     try:
         rig = build(problem, values)
-    except (ShellError, ValueError) as exc:
+    except (ShellError, ValueError, ArithmeticError, RuntimeError) as exc:
         out["error"] = f"building the tire: {exc}"
         return out
     out["cost"]["build"] = time.perf_counter() - t0
@@ -104,7 +104,7 @@ def evaluate(problem, values, names=None):
         t1 = time.perf_counter()
         try:
             results[key] = MEASUREMENTS[key[0]](rig, **kw)
-        except (ShellError, ValueError, FloatingPointError) as exc:
+        except (ShellError, ValueError, ArithmeticError, RuntimeError) as exc:
             out["error"] = f"{key[0]} {kw}: {exc}"
             return out
         label = "/".join(str(x) for x in key)

@@ -33,6 +33,10 @@ class IdentificationError(ShellError, RuntimeError):
     """An evaluation of the fit failed (the message names the parameters and why)."""
 
 
+#: the residual of each target at a trial point where the evaluation failed
+FAILED_RESIDUAL = 1.0e3
+
+
 class _Budget(Exception):
     pass
 
@@ -55,6 +59,7 @@ class Objective:
         self.history = []           # (evaluation number, cost, z) of every fit point
         self.count = 0
         self.costs = {}             # measurement -> list of wall seconds
+        self.failed = []            # messages of the evaluations that failed (trial points)
 
     def values(self, z):
         return [par.from_unit(x) for par, x in zip(self.p.parameters, z)]
@@ -65,8 +70,10 @@ class Objective:
             r.append(t.weight * (ev["values"][t.name] - t.value) / t.scale)
         return np.array(r)
 
-    def run(self, zs, names, stage="fit"):
-        """Evaluations at the normalised points ``zs`` (cached ones not again)."""
+    def run(self, zs, names, stage="fit", tolerate=False):
+        """Evaluations at the normalised points ``zs`` (cached ones not again).  A failed
+        evaluation raises :class:`IdentificationError`, or with ``tolerate`` is kept
+        (``failed``) and returned with its ``error``."""
         todo = [z for z in zs if (_key(z), names is None) not in self.cache
                 and not (names is not None and (_key(z), True) in self.cache)]
         if self.budget is not None and stage == "fit" and self.count + len(todo) > self.budget:
@@ -76,11 +83,14 @@ class Objective:
             self.count += 1
             if ev["error"]:
                 vals = ", ".join(f"{p.name} = {v:.6g}" for p, v in zip(self.p.parameters, self.values(z)))
-                raise IdentificationError(f"evaluation {self.count} at {vals} failed: {ev['error']}")
+                msg = f"evaluation {self.count} at {vals} failed: {ev['error']}"
+                if not tolerate:
+                    raise IdentificationError(msg)
+                self.failed.append(msg)
             for k, c in ev["cost"].items():
                 self.costs.setdefault(k, []).append(c)
             self.cache[(_key(z), names is None)] = ev
-            if stage == "fit":
+            if stage == "fit" and not ev["error"]:
                 self.history.append((self.count, 0.5 * float(np.sum(self.residuals(ev) ** 2)), np.array(z, float)))
             if self.progress is not None:
                 self.progress(self.count, min(h[1] for h in self.history) if self.history else float("nan"), stage)
@@ -93,7 +103,12 @@ class Objective:
         return ev
 
     def fun(self, z):
-        ev = self.get(z) or self.run([z], self.fit_names)[0]
+        """The residuals at z; at a trial point where the tire or the rig fails (an
+        invalid material, a press-down that does not converge) :data:`FAILED_RESIDUAL`
+        in each, so that the trust region rejects the step and shrinks."""
+        ev = self.get(z) or self.run([z], self.fit_names, tolerate=bool(self.history))[0]
+        if ev["error"]:
+            return np.full(len(self.fit_names), FAILED_RESIDUAL)
         return self.residuals(ev)
 
     def steps(self, z):
@@ -109,10 +124,27 @@ class Objective:
             signs.append(s * h)
         return pts, np.array(signs)
 
-    def jac(self, z):
-        r0 = self.fun(z)
+    def differences(self, z, names, stage="fit"):
+        """The evaluations at the forward-difference points of z (evaluated together, in
+        parallel with a pool) and their steps in z; a point that fails is taken on the
+        other side of z instead."""
         pts, hs = self.steps(z)
-        evs = self.run(pts, self.fit_names)
+        evs = self.run(pts, names, stage, tolerate=True)
+        for j, ev in enumerate(evs):
+            if not ev["error"]:
+                continue
+            zj = min(max(z[j] - hs[j], 0.0), 1.0)
+            if zj == z[j]:
+                raise IdentificationError(self.failed[-1])
+            alt = np.array(z, float)
+            alt[j] = zj
+            evs[j], hs[j] = self.run([alt], names, stage)[0], zj - z[j]      # raises if this fails too
+        return evs, hs
+
+    def jac(self, z):
+        """Forward differences of the residuals (:meth:`differences`)."""
+        r0 = self.fun(z)
+        evs, hs = self.differences(z, self.fit_names)
         return np.stack([(self.residuals(ev) - r0) / h for ev, h in zip(evs, hs)], axis=1)
 
 
@@ -137,10 +169,11 @@ class FitResult:
     nfev: int = 0
     njev: int = 0
     workers: int = 1
+    failed: list = field(default_factory=list)     # the evaluations that failed (trial points, FD points)
 
     @property
     def values0(self):
-        return [p.from_unit(x) for p, x in zip(self.problem.parameters, self.z0)]
+        return [p.initial for p in self.problem.parameters]
 
     @property
     def values(self):
@@ -192,6 +225,7 @@ class FitResult:
                "cost": "0.5 sum over the fitted targets of (weight (model - target) / scale)^2",
                "evaluations of the fit": self.evaluations, "evaluations of the sensitivity": self.sensitivity_evaluations,
                "least_squares nfev, njev": [self.nfev, self.njev], "workers": self.workers,
+               "failed evaluations": self.failed,
                "wall time [s]": self.wall, "fd_step (share of the normalised range)": pr.fd_step,
                "parameters": params, "targets": targets,
                "mean wall time per evaluation and measurement [s]": {k: float(np.mean(v)) for k, v in self.costs.items()},
@@ -218,7 +252,9 @@ class FitResult:
              f"({self.message}).", "",
              f"Cost {self.cost0:.4g} -> {self.cost:.4g} (0.5 sum of squared weighted residuals of the fitted targets) "
              f"in {self.evaluations} evaluations, {self.sensitivity_evaluations} more for the sensitivity; "
-             f"{self.wall:.1f} s wall on {self.workers} worker(s).", "",
+             f"{self.wall:.1f} s wall on {self.workers} worker(s)."
+             + (f" {len(self.failed)} trial evaluations failed (the report.json lists them)." if self.failed else ""),
+             "",
              "## Targets", "",
              "| target | unit | fit | target | initial | fitted | residual initial | residual fitted | error |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -267,12 +303,15 @@ def identify(problem, workers=None, max_evaluations=None, progress=None, sensiti
     try:
         obj = Objective(pr, pool, budget, progress)
         z0 = np.array([p.to_unit(p.initial) for p in pr.parameters])
-        # the start with every target (the hold-outs' initial values for the report)
-        initial = obj.run([z0], None)[0]
+        # the start with every target (the hold-outs' initial values for the report), moved
+        # strictly inside the bounds as the trust-region reflective method moves it (by
+        # 1e-10), so that its first evaluation is this one
+        zs = np.clip(z0, 1e-10, 1.0 - 1e-10)
+        initial = obj.run([zs], None)[0]
         cost0 = 0.5 * float(np.sum(obj.residuals(initial) ** 2))
         status, message, nfev, njev = "converged", "", 0, 0
         try:
-            res = least_squares(obj.fun, z0, jac=obj.jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0,
+            res = least_squares(obj.fun, zs, jac=obj.jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0,
                                 ftol=pr.ftol, xtol=pr.xtol, gtol=pr.gtol, max_nfev=budget)
             z, message, nfev, njev = res.x, res.message, res.nfev, res.njev
             if res.status <= 0:
@@ -289,8 +328,7 @@ def identify(problem, workers=None, max_evaluations=None, progress=None, sensiti
         cost = 0.5 * float(np.sum(obj.residuals(final) ** 2))
         S = D = None
         if sens:
-            pts, hs = obj.steps(z)
-            evs = obj.run(pts, None, stage="sensitivity")
+            evs, hs = obj.differences(z, None, stage="sensitivity")
             D = np.zeros((len(pr.targets), len(pr.parameters)))
             S = np.zeros_like(D)
             for j, (ev, h, par) in enumerate(zip(evs, hs, pr.parameters)):
@@ -304,7 +342,8 @@ def identify(problem, workers=None, max_evaluations=None, progress=None, sensiti
                         D[i, j] = dm / par.span
                         S[i, j] = D[i, j] * v
         return FitResult(pr, z0, np.asarray(z, float), initial, final, cost0, cost, n_fit, obj.count - n_fit,
-                         time.perf_counter() - t0, status, message, S, D, obj.history, obj.costs, nfev, njev, workers)
+                         time.perf_counter() - t0, status, message, S, D, obj.history, obj.costs, nfev, njev, workers,
+                         list(obj.failed))
     finally:
         if pool is not None:
             pool.shutdown()

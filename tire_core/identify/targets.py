@@ -305,6 +305,11 @@ def parse_targets(data, source="<targets>"):
     rig = ident.get("rig", {})
     if not isinstance(rig, dict) or set(rig) - set(_RIG_KEYS):
         raise ModelError(f"{where}: rig = {rig!r} must be a table with keys from {list(_RIG_KEYS)}")
+    for k, v in rig.items():
+        steps = k.endswith("_steps")
+        if not _number(v) or v <= 0 or (steps and (not isinstance(v, int) or v < 1)):
+            raise ModelError(f"{where}: rig.{k} = {v!r} must be {'an integer >= 1' if steps else 'a number > 0'} "
+                             f"({'load steps' if steps else '[s]' if k == 'dt' else '[m]'})")
     opts = {}
     for k, lo, kind in (("fd_step", 0.0, float), ("ftol", 0.0, float), ("xtol", 0.0, float), ("gtol", 0.0, float),
                         ("max_evaluations", 1, int), ("workers", 1, int)):
