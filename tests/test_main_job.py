@@ -1,0 +1,164 @@
+"""The main job as a user sees it (issue 18 point 3): stage lines and the bar, the cleat
+run's end when the response has settled, the plot's contents, the deflection as the
+cleat passes under the centre, the drop's start, and the FMU's deterministic GUID.
+Coarse meshes (24 x 6) throughout."""
+import zipfile
+
+import numpy as np
+import pytest
+
+from cosim import scenarios as sc
+from cosim.master import Record
+from cosim.vehicle import GRAVITY
+
+MESH = (24, 6)
+
+
+# -- point 6: the GUID ---------------------------------------------------------------------
+def test_guid_is_the_sources_hash_and_an_unchanged_fmu_is_not_rebuilt(tmp_path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmu.build import build, fmu_guid, source_guid
+    out = tmp_path / "ShellTire.fmu"
+    build(out, quiet=True, validate=False)
+    guid = source_guid()
+    assert fmu_guid(out) == guid == source_guid()
+    with zipfile.ZipFile(out) as z:
+        assert z.read("resources/guid.txt").decode().strip() == guid
+    old = extract(str(out), unzipdir=str(tmp_path / "old"))
+    stamp = out.stat().st_mtime_ns
+    assert build(out, quiet=True) == out and out.stat().st_mtime_ns == stamp      # up to date: kept
+    build(out, quiet=True, validate=False, force=True)                          # rebuilt: the same GUID
+    assert out.stat().st_mtime_ns != stamp and fmu_guid(out) == guid
+    # a copy extracted before the rebuild instantiates with the new FMU's GUID
+    md = read_model_description(str(out))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=old, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="old")
+    s.instantiate()
+    s.freeInstance()
+
+
+# -- point 1: stage lines, the bar after the first step --------------------------------------
+def test_stages_are_printed_with_times_and_the_bar_starts_after_the_first_step(capsys):
+    r = sc.cleat(20.0, mesh=MESH, approach=0.1, beyond=0.01, progress=True)
+    out, err = capsys.readouterr()
+    lines = out.splitlines()
+    for text in ("tire: first initialization, in the air", "FMU: mesh 24 x 6 built", "FMU: inflated to",
+                 "tire: initialization on the road", "FMU: pressed down to the vertical load",
+                 "initialized in", "first step (compiles", "FMU: first step in", "first step in"):
+        assert any(text in line for line in lines), (text, out)
+    assert all(" s" in line for line in lines if "FMU:" in line)           # each with its time
+    # the order: in the air, then on the road (pressing down), then the first step
+    at = [next(i for i, line in enumerate(lines) if text in line) for text in
+          ("first initialization", "FMU: pressed down", "cleat_20kmh: first step in")]
+    assert at == sorted(at)
+    # the bar opens at the first step done, without a rate measured over it
+    first_bar = [chunk for chunk in err.replace("\r", "\n").splitlines() if "step" in chunk and "|" in chunk][0]
+    assert " 1/" in first_bar and "?" in first_bar, first_bar
+    stages = r.summary["FMU initialization stages"]
+    assert len(stages) == 7 and stages[-1].startswith("first step in")
+
+
+# -- point 2: the settling criterion ---------------------------------------------------------
+def _record(t, fz, fx):
+    rec = Record()
+    for a, b, c in zip(t, fz, fx):
+        rec.add(**{"t [s]": a, "Fz [N]": b, "Fx [N]": c})
+    return rec
+
+
+def test_settled_waits_for_a_decaying_transient_and_accepts_a_steady_ripple():
+    W = 5000.0
+    t = np.arange(0, 0.6, 1e-3)
+    hop = 3000 * np.exp(-t / 0.05) * np.sin(2 * np.pi * 12 * t)       # a wheel hop decaying
+    fz = W + hop
+    at = [k for k in range(150, len(t)) if sc.settled(_record(t[:k], fz[:k], 0 * fz[:k]), 0.05, W)]
+    assert at, "a decayed transient counts as settled"
+    t_settled = t[at[0] - 1]
+    assert abs(hop[t > t_settled - 0.1]).max() * 2 <= 0.05 * 3000 * 1.5 + 0.01 * W
+    assert not sc.settled(_record(t[:200], fz[:200], 0 * fz[:200]), 0.05, W)
+    # a steady ripple of rolling (not decaying), small against the transient, is settled
+    ripple = 300 * np.sin(2 * np.pi * 65 * t)
+    fx = np.where(t < 0.1, 3000 * np.sin(2 * np.pi * 30 * t), 0.0) + ripple
+    assert sc.settled(_record(t, W + 0 * t, fx), 0.1, W)
+    # ... but not a large one
+    assert not sc.settled(_record(t, W + 0 * t, 4 * ripple + np.where(t < 0.1, 100.0, 0.0)), 0.1, W)
+
+
+@pytest.fixture(scope="module")
+def cleat_run(tmp_path_factory):
+    """The cleat at 20 km/h to the settled end, directly (no FMU), 24 x 6."""
+    return sc.cleat(20.0, mesh=MESH, direct=True, progress=False, out=tmp_path_factory.mktemp("cleat"))
+
+
+def test_the_cleat_run_ends_settled_and_reports_the_settled_force(cleat_run):
+    s = cleat_run.summary
+    t_in, t_out = s["cleat enters, leaves the tire at [s]"]
+    assert 0 < t_in < t_out < s["simulated [s]"] <= t_out + sc.SETTLE["cap"] + 1e-3
+    assert s["simulated [s]"] >= t_out + sc.SETTLE["window"]
+    assert s["settled"] and s["end"].startswith("settled")
+    assert "final Fz [N]" not in s
+    assert s["settled Fz (mean over the last window) [N]"] == pytest.approx(s["weight (m_s + m_u) g [N]"], rel=0.03)
+
+
+# -- point 3: the plot's contents --------------------------------------------------------------
+def test_plot_title_and_sampling_note(cleat_run):
+    s = cleat_run.summary
+    assert "mesh 24 x 6" in s["title"] and "20 km/h" in s["title"] and "communication step 1 ms" in s["title"]
+    assert "substep" in s["output sampling"] and "does not output" in s["output sampling"]
+    png = [f for f in cleat_run.files if str(f).endswith(".png")][0]
+    assert png.stat().st_size > 10_000
+
+
+def test_plot_has_own_axes_markers_and_a_distance_axis(cleat_run, tmp_path, monkeypatch):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    seen = {}
+    monkeypatch.setattr(plt, "close", lambda fig: seen.setdefault("fig", fig))
+    rec = cleat_run.record
+    sc.plot_record(rec, tmp_path / "p.png", title="x", passage=(0.1, 0.3), cleat_x=0.2, note="n")
+    fig = seen["fig"]
+    main = [a for a in fig.axes if a.get_ylabel()]
+    assert [a.get_ylabel() for a in main] == ["Fz [kN]", "Fx [kN]", "sprung acc. [m/s²]", "unsprung acc. [m/s²]",
+                                            "tire deflection [mm]"]
+    assert any("cleat centre" in c.get_xlabel() for a in fig.axes for c in a.child_axes)   # the distance axis
+    assert all(len(a.lines) == 3 for a in main)                            # the curve and the two markers
+    matplotlib.pyplot.close("all")
+
+
+# -- point 4: the deflection as the cleat passes under the centre ------------------------------
+def test_deflection_has_no_jump_as_the_cleat_passes_under_the_centre(cleat_run):
+    rec = cleat_run.record
+    x, d = rec.array("x [m]"), rec.array("tire deflection [m]")
+    near = np.abs(x - 0.25) < 0.06               # the cleat (at x = 0.25 m) within 60 mm of the centre
+    assert near.sum() > 5
+    jumps = np.abs(np.diff(d))[near[1:] & near[:-1]]
+    # the rim moves by at most ~1 mm in a step here; the old measure jumped by 8 mm on this mesh
+    dz = np.abs(np.diff(rec.array("z_u [m]")))[near[1:] & near[:-1]]
+    assert jumps.max() < dz.max() + 1e-3, (jumps.max(), dz.max())
+
+
+def test_deflection_at_rest_and_in_the_air():
+    from cosim.tires import DirectTire
+    tire = DirectTire({"mesh.n_around": MESH[0], "mesh.n_across": MESH[1], "road.type": "cleat",
+                       "road.x": 1.0})
+    out = tire.initialize([0.0, 0.0, 0.5], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0])
+    R0 = out["unloaded_radius"]
+    assert out["deflection"] == pytest.approx(-(0.5 - R0), abs=1e-4)         # minus the clearance
+    tire.reset()
+    out = tire.initialize([0.0, 0.0, R0], [1, 0, 0, 0], [0, 0, 0], [0, 0, 0], vertical_load=4000.0)
+    travel = R0 - out["rim_height"]
+    assert -1e-3 < out["deflection"] - travel < 0.0                           # rim travel less penetration
+
+
+# -- point 5: the drop's start ---------------------------------------------------------------
+def test_drop_starts_in_free_fall_and_reports_the_landing():
+    r = sc.drop(height=0.01, duration=0.12, mesh=MESH, direct=True, progress=False)
+    rec, s = r.record, r.summary
+    assert rec.array("a_u [m/s^2]")[0] == pytest.approx(-GRAVITY, rel=1e-6)
+    assert rec.array("a_s [m/s^2]")[0] == pytest.approx(-GRAVITY, rel=1e-6)
+    assert rec.array("suspension force [N]")[0] == pytest.approx(0.0, abs=1e-6)
+    assert 0.0 < s["touchdown [s]"] < 0.12
+    assert "peak |a_u| after touchdown [m/s^2]" in s and "peak |a_u| [m/s^2]" not in s
+    assert s["peak |a_u| after touchdown [m/s^2]"] < 100.0
