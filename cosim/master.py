@@ -122,9 +122,9 @@ class Master:
         Default: static equilibrium, the tire pressed statically with the weight of the
         quarter vehicle (the tire finds the rim height).  With ``drop_height`` [m]: at rest
         in the air, the tread that far above the road (height ``ground`` under the
-        wheel), the suspension spring at its free length (no preload: the whole vehicle
-        starts in free fall, a_s = a_u = -g, not with the unsprung mass thrown down by
-        the spring's static preload).  ``say(text)``, if given, is told what each stage
+        wheel), the suspension at its static length (the spring preloaded with nothing
+        yet to react it: a_u(0) is a start transient, which the drop's summary leaves
+        out by reporting its peaks from touchdown on).  ``say(text)``, if given, is told what each stage
         is before it starts.  The spin starts at free rolling, ``v / (R0 - d/3)``, with the unloaded
         radius R0 from a first initialization of the tire in the air (then reset) and
         the static deflection d estimated with the stiffness guess of
@@ -154,7 +154,7 @@ class Master:
             say(f"tire: initialization {float(drop_height) * 1e3:g} mm above the road (inflation) ...")
             z = ground + R0 + float(drop_height)
             out = self.tire.initialize([x0, 0.0, z], q, [v, 0, 0], [0, w, 0], t0=t0)
-            offset = veh.sprung_mass * veh.gravity / veh.spring      # the spring at its free length
+            offset = 0.0
         self.unloaded_radius = R0
         self.y = self.vehicle.initial_state(z, speed=v, omega=w, x=x0, body_offset=offset)
         self.out = out
