@@ -18,8 +18,10 @@ import numpy as np
 
 from .errors import ConvergenceError, ModelError
 from .experiments import lowest_point
+from .director import nodal_bases
 from .road import CLEAT_EDGE, Cleat, Flat
-from .rotation import quat_from_rotvec, quat_multiply
+from .rotation import quat_from_rotvec, quat_multiply, quat_to_matrix
+from .static import State
 from .settings import ContactSettings, FrictionSettings, PressureSettings, Settings, SolverSettings
 from .tire_on_rim import TireOnRim
 
@@ -63,8 +65,9 @@ class RollingRun:
     iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     wall: float = 0.0
     cleat_x: float = float("nan")                                          # cleat centre [m], cleat runs
-    omega: np.ndarray = field(default_factory=lambda: np.zeros(0))        # rim spin rate about +Y [rad/s]
+    omega: np.ndarray = field(default_factory=lambda: np.zeros(0))        # rim spin rate about its axle [rad/s]
     spin: str = "prescribed"                                               # the rig (RollingSetup.spin)
+    centre: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # rim centre at each step's middle [m]
 
     def as_columns(self):
         return {"t [s]": self.t, "x [m]": self.x, "Fx [N]": self.force[:, 0], "Fy [N]": self.force[:, 1],
@@ -103,15 +106,42 @@ class RollingSetup(TireOnRim):
         rate above, whatever the tire does, and any change of the rolling radius is a
         change of slip.  "free": the wheel spins on its bearing, its spin rate omega a
         state of the rig, ``spin_inertia d(omega)/dt = M_y + T`` with M_y the moment of
-        the tire on the rim about the axle (+Y) and T the drive torque; the tire drives
+        the tire on the rim about the axle (:attr:`axle`, +Y upright) and T the drive torque; the tire drives
         it, as on a drum or a flat-plank rig.
     spin_inertia : float
         I_w [kg m^2] of what spins with the rim besides the tire (rim, hub, brake disc;
         the tire's inertia is in the shell model); default :data:`SPIN_INERTIA`, the
         quarter car's.  Used with ``spin="free"`` only.
     drive_torque : float or callable
-        T [N m] on the spin about +Y, a number or a function of time: > 0 drives, < 0
-        brakes.  Used with ``spin="free"`` only (default 0: free rolling).
+        T [N m] on the spin about the axle, a number or a function of time: > 0 drives,
+        < 0 brakes.  Used with ``spin="free"`` only (default 0: free rolling).
+    slip_angle : float
+        alpha [rad] (default 0): the rim yawed about the vertical by alpha relative to its
+        travel, which stays along global +X.  alpha > 0: the wheel heading is turned
+        counter-clockwise seen from above (left of the travel), the convention of
+        Pacejka 2012 sec. 1.2 (tan alpha = -V_cy / V_cx in the wheel frame), in which
+        Fy > 0 and Mz < 0 (restoring) for alpha > 0.  The slip angle of ISO 8855 itself
+        (from the wheel's x axis to the velocity, counter-clockwise positive) is -alpha.
+    camber : float
+        gamma [rad] (default 0): the rim rolled about its heading by gamma, right-handed
+        about the ISO 8855 x axis (forward), so gamma > 0 tilts the top of the wheel to
+        the right (-y) seen from behind.  Camber thrust points to the side the wheel
+        leans to: Fy < 0 for gamma > 0.
+
+    The rim's orientation is ``q(t) = yaw(alpha) * camber(gamma) * spin(omega t)``
+    (rotations about global Z, then the heading X, then the rim's own axle Y, scalar-first
+    quaternions, rim to global), so the spin vector is ``omega * a`` with the axle
+    ``a = R_z(alpha) R_x(gamma) e_y`` (:attr:`axle`), and the spin rate from the slip is
+    ``omega = (1 + slip) V cos(alpha) / R_e``: the longitudinal slip of the wheel-frame
+    velocity ``V cos(alpha)``.  The tire is inflated on the upright rim, rolled by gamma
+    about the rim centre, pressed down statically to the deflection (below the first
+    contact of the cambered tire; frictionless, so the press does not depend on the
+    yaw), and the pressed state is yawed by alpha about the vertical through the rim
+    centre, which flat ground leaves an equilibrium.  Over the run, the brush law's tread
+    deflections build up from zero, so the lateral force rises over a rolled distance of
+    the order of the patch length and the carcass's relaxation length
+    (:mod:`tire_core.lateral` measures it).  :meth:`wheel_loads` gives the rim loads in
+    the wheel frame (ISO 8855 W axes at the contact centre).
 
     The free spin is stepped with the tire, one rim step per step of :meth:`step_to`
     (each of :func:`run`), staggered, with h the step and M_y the moment of the tire on
@@ -151,7 +181,7 @@ class RollingSetup(TireOnRim):
     """
 
     def __init__(self, tire, deflection=0.02, speed=5.0, slip=0.0, road=None, settings=ROLLING_SETTINGS,
-                 spin="prescribed", spin_inertia=SPIN_INERTIA, drive_torque=0.0):
+                 spin="prescribed", spin_inertia=SPIN_INERTIA, drive_torque=0.0, slip_angle=0.0, camber=0.0):
         if not np.isfinite(speed) or speed < 0:
             raise ModelError(f"speed {speed!r} must be finite and >= 0 [m/s]")
         if not isinstance(spin, str) or spin not in SPINS:
@@ -163,28 +193,50 @@ class RollingSetup(TireOnRim):
         if not callable(drive_torque) and (isinstance(drive_torque, bool) or not isinstance(drive_torque, numbers.Real)
                                            or not np.isfinite(drive_torque)):
             raise ModelError(f"drive torque {drive_torque!r} must be a finite number [N m] or a function of time")
+        for name, a in (("slip angle", slip_angle), ("camber", camber)):
+            if (isinstance(a, bool) or not isinstance(a, numbers.Real) or not np.isfinite(a)
+                    or abs(a) >= 0.5 * np.pi):
+                raise ModelError(f"{name} {a!r} must be a finite number of radians within (-pi/2, pi/2)")
         super().__init__(tire, settings)
+        self.slip_angle, self.camber = float(slip_angle), float(camber)
+        q_yaw = quat_from_rotvec([0.0, 0.0, self.slip_angle])
+        q_camber = quat_from_rotvec([self.camber, 0.0, 0.0])
+        #: the rim's orientation at t = 0, yaw(alpha) * camber(gamma) (rim to global)
+        self.quaternion0 = quat_multiply(q_yaw, q_camber)
+        #: the rim's axle, the unit spin axis, in the global frame
+        self.axle = quat_to_matrix(self.quaternion0)[:, 1].copy()
         inf = self.inflate()
-        self.ground = float(lowest_point(tire, inf.state)[2])
+        start = inf.state
+        if self.camber != 0.0:
+            Rc = quat_to_matrix(q_camber)
+            c = tire.rim_centre
+            X, D = (inf.state.X - c) @ Rc.T + c, inf.state.D @ Rc.T
+            start = State(X, D, nodal_bases(D))
+        self.ground = float(lowest_point(tire, start)[2])
         self.set_road(Flat(self.ground))
-        pr = self.press(inf.state, deflection, steps=4, keep_states=True)
+        pr = self.press(start, deflection, steps=4, keep_states=True)
         if not pr.converged:
             raise ConvergenceError(f"static press-down failed: {pr.message}")
         st = pr.states[-1]
+        centre0 = tire.rim_centre + np.array([0.0, 0.0, -deflection])
+        if self.slip_angle != 0.0:
+            Ry = quat_to_matrix(q_yaw)
+            X, D = (st.X - centre0) @ Ry.T + centre0, st.D @ Ry.T
+            st = State(X, D, nodal_bases(D))
         self.static_force = pr.force[-1]
         if road is not None:
             self.set_road(road)
         R0 = self.unloaded_radius
         self.effective_radius = R0 - deflection / 3.0
-        self.omega = (1.0 + slip) * speed / self.effective_radius
+        self.omega = (1.0 + slip) * speed * np.cos(self.slip_angle) / self.effective_radius
         self.speed = speed
         self.spin = spin
         self.spin_inertia = float(spin_inertia)
         self.drive_torque = drive_torque if callable(drive_torque) else float(drive_torque)
         self.last_moment = 0.0          # M_y of the last step [N m], the free spin's predictor
-        self.centre0 = np.array([0.0, 0.0, -deflection])
+        self.centre0 = centre0
         # the bead nodes are on the rim: their reference positions are rim coordinates
-        self.state = self.start(0.0, self.centre0, [1.0, 0.0, 0.0, 0.0], [speed, 0.0, 0.0], [0.0, self.omega, 0.0],
+        self.state = self.start(0.0, self.centre0, self.quaternion0, [speed, 0.0, 0.0], self.omega * self.axle,
                                 st.X, st.D)
 
     def torque(self, t):
@@ -218,7 +270,7 @@ class RollingSetup(TireOnRim):
         # momentum: I_w (omega_1 - omega_0) = h (M_y + T) - dL_y(omega_1)
         b = self.tire.bead
         c1 = self.rim.centre(t)
-        axis = np.array([0.0, 1.0, 0.0])
+        axis = self.axle
         dV0, dW0 = np.zeros_like(new.V), np.zeros_like(new.W)
         V1, W1 = np.zeros_like(new.V), np.zeros_like(new.W)
         dV0[b] = [self.speed, 0.0, 0.0] - new.V[b]
@@ -228,24 +280,50 @@ class RollingSetup(TireOnRim):
         mass = self.mass
         dP0, dL0 = mass.linear_momentum(dV0), mass.angular_momentum(new.X, new.D, dV0, dW0, c1)
         P1, L1 = mass.linear_momentum(V1), mass.angular_momentum(new.X, new.D, V1, W1, c1)
-        w1 = (self.spin_inertia * w0 + h * (float(M[1]) + T) - dL0[1]) / (self.spin_inertia + L1[1])
+        w1 = (self.spin_inertia * w0 + h * (float(M @ axis) + T) - dL0 @ axis) / (self.spin_inertia + L1 @ axis)
         new.V[b] = [self.speed, 0.0, 0.0] + w1 * V1[b]       # the rim's velocity field
         new.W[b] = w1 * W1[b]
         F = F - (dP0 + w1 * P1) / h
         M = M - (dL0 + w1 * L1) / h
         self.omega = w1
-        self.last_moment = float(M[1])
+        self.last_moment = float(M @ axis)
         return new, info, F, M
+
+    def wheel_axes(self):
+        """The wheel (ISO 8855 W / C) axes in the global frame, the rows of a (3, 3)
+        array: x the rim's heading projected onto the road, z up, y = z x x (left)."""
+        from .lateral import wheel_axes
+        return wheel_axes(self.quaternion0)
+
+    def contact_centre(self, centre):
+        """The contact centre C, the origin of the W axes, for the rim centre at ``centre``
+        (:func:`tire_core.lateral.contact_centre`)."""
+        from .lateral import contact_centre
+        return contact_centre(centre, self.quaternion0, self.ground)
+
+    def wheel_loads(self, force, moment):
+        """Force and moment of the tire on the rim (global frame, about the rim centre, as
+        :meth:`step_to` and :func:`run` give them: (3,) or (n, 3)) in the W axes, the
+        moment about the contact centre C: ``(F_W, M_W)``, Fx along the heading, Fy to
+        the left, Fz up, Mx the overturning, My the rolling resistance and Mz the
+        aligning moment (:func:`tire_core.lateral.wheel_loads`)."""
+        from .lateral import wheel_loads
+        return wheel_loads(force, moment, self.quaternion0, self.rim_offset())
+
+    def rim_offset(self):
+        """The rim centre less the contact centre, c - C [m] (constant over a run on flat
+        ground: the axle height is fixed)."""
+        return self.centre0 - self.contact_centre(self.centre0)
 
     def _spin_segment(self, t0, h, w0, w1):
         """The rim over ``[t0, t0 + h]``: from its pose at t0, the axle moving on at the
-        speed, turning about +Y at a constant angular acceleration from ``w0`` to ``w1``
+        speed, turning about the axle at a constant angular acceleration from ``w0`` to ``w1``
         [rad/s] (the cubic Hermite blend of :class:`~tire_core.rim.RimMotion` with these
         ends is that motion: its rotation vector stays on the axis)."""
         rim = self.rim
         ca, qa = rim.centre(t0), rim.quaternion(t0)
         v = np.array([self.speed, 0.0, 0.0])
-        wa, wb = np.array([0.0, w0, 0.0]), np.array([0.0, w1, 0.0])
+        wa, wb = w0 * self.axle, w1 * self.axle
         qb = quat_multiply(quat_from_rotvec(0.5 * h * (wa + wb)), qa)
         rim.set_state(np.concatenate([[t0, h], ca, qa / np.linalg.norm(qa), v, wa, ca + h * v,
                                       qb / np.linalg.norm(qb), v, wb, [t0], v, wa]))
@@ -262,7 +340,7 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
     n = int(round(t_end / dt))
     if n < 1:
         raise ModelError(f"t_end = {t_end!r} must be at least one step dt = {dt!r}")
-    out = {k: [] for k in ("t", "x", "F", "M", "c", "fr", "it", "w")}
+    out = {k: [] for k in ("t", "x", "F", "M", "c", "fr", "it", "w", "cm")}
     st = setup.state
     t_start = st.t
     t0 = time.perf_counter()
@@ -278,6 +356,7 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
         out["fr"].append(cs.friction_force)
         out["it"].append(info.iterations)
         out["w"].append(setup.omega)
+        out["cm"].append(setup.rim.centre(0.5 * (st.t + new.t)))
         st = new
         if callback is not None:
             callback(st, info)
@@ -286,7 +365,8 @@ def run(setup, t_end, dt=1e-4, callback=None, progress=None):
     setup.state = st
     return RollingRun(np.array(out["t"]), np.array(out["x"]), np.array(out["F"]), np.array(out["M"]),
                       np.array(out["c"]), np.array(out["fr"]), np.array(out["it"]), time.perf_counter() - t0,
-                      omega=np.array(out["w"], float), spin=getattr(setup, "spin", "prescribed"))
+                      omega=np.array(out["w"], float), spin=getattr(setup, "spin", "prescribed"),
+                      centre=np.array(out["cm"], float).reshape(-1, 3))
 
 
 #: distance rolled in each run of :func:`free_rolling_slip` [m]
