@@ -55,8 +55,8 @@ def cornering(tire, slip0):
 
 def test_wheel_axes_and_orientation_follow_yaw_then_camber():
     """q = yaw(alpha) * camber(gamma): the heading is turned by alpha about Z, the axle
-    is the rim's own Y tilted by gamma about the heading (its top to the right for
-    gamma > 0: the axle's z component is -sin(gamma)... turned with the wheel)."""
+    is the rim's own Y tilted by gamma about the heading (axle z component +sin(gamma),
+    so the wheel's top leans to the right, -y, for gamma > 0)."""
     from tire_core.rotation import quat_to_matrix
     a, g = 0.3, 0.1
     q = quat_multiply(quat_from_rotvec([0, 0, a]), quat_from_rotvec([g, 0, 0]))

@@ -105,14 +105,11 @@ class Patch:
     width: float               # b [m], across
     area: float                # of the contact points' cells [m^2] (estimate)
     points: np.ndarray         # (k, 2) (x, y) of the points in contact, W axes, about the centre
-    strip_integral: float      # int L(y)^2 / 2 dy over lateral strips [m^3]
 
 
-def patch(setup, state=None, strips=None):
+def patch(setup, state=None):
     """The contact patch of ``setup`` (its state by default): the points with pressure,
-    their extent along the heading (2a) and across (b), and ``int L(y)^2/2 dy`` over
-    lateral strips (the points binned across, ``strips`` bins, default one per distinct
-    lateral position), each strip's length its points' extent plus one point spacing."""
+    their extent along the heading (2a) and across (b), each plus one point spacing."""
     st = setup.state if state is None else state
     p = setup.contact.patch(st.X, st.D)
     on = p[:, 2] > 0
@@ -129,17 +126,7 @@ def patch(setup, state=None, strips=None):
     dx, dy = spacing(x), spacing(y)
     length = float(x.max() - x.min() + dx)
     width = float(y.max() - y.min() + dy)
-    ys = np.unique(np.round(y, 4)) if strips is None else np.linspace(y.min(), y.max(), strips)
-    integral = 0.0
-    for k, yk in enumerate(ys):
-        sel = np.abs(y - yk) <= 0.5 * max(dy, 1e-9) if strips is None else (
-            np.abs(y - yk) <= 0.5 * (ys[1] - ys[0]) if len(ys) > 1 else np.ones_like(y, bool))
-        if sel.sum() == 0:
-            continue
-        L = float(x[sel].max() - x[sel].min() + dx)
-        wk = dy if strips is None else (ys[1] - ys[0] if len(ys) > 1 else width)
-        integral += 0.5 * L * L * wk
-    return Patch(length, width, length * width, loc, integral)
+    return Patch(length, width, length * width, loc)
 
 
 def brush_cornering_stiffness(tread_stiffness, length, width):
