@@ -38,6 +38,7 @@ import json
 import numpy as np
 
 from .errors import ConvergenceError, ModelError
+from .road import Cleat
 from .rotation import quat_to_matrix
 from .settings import (STANDARD_GRAVITY, VERTICAL_STIFFNESS_GUESS, Settings,  # noqa: F401 (re-exported)
                        SolverSettings)
@@ -297,11 +298,10 @@ class TireForceElement(TireOnRim):
         lifted tread or the cleat's top, so the deflection does not jump as the cleat
         passes under the centre.  In the air it is minus the clearance (up to the spin's
         growth)."""
-        from .road import Cleat
         chi_z = st.X[:, 2] + self._half_thickness * st.D[:, 2]
         low = int(np.argmin(chi_z))
         if isinstance(self.road, Cleat):
-            level = float(self.road.params[4])           # z0: the ground beside the cleat
+            level = float(self.road.params[4])           # params (height, width, x, edge, z0): the ground
         else:
             chi = st.X[low] + self._half_thickness[low] * st.D[low]
             level = float(np.asarray(self.road.height(np.array([chi[0]]), np.array([chi[1]]))).ravel()[0])

@@ -118,8 +118,9 @@ _PARAMETERS = [
 ] + [None] + _xyz("rim.force", REAL, "N", "force of the tire on the rim, {c}, global frame") + _xyz(
     "rim.moment", REAL, "N.m", "moment of the tire on the rim about the rim centre, {c}, global frame") + _xyz(
     "contact.force", REAL, "N", "total force of the road on the tire, {c}, global frame") + [
-        ("tire.deflection", REAL, "m", "unloaded outer radius minus the rim centre's height above the lowest "
-                                       "point of the tread"),
+        ("tire.deflection", REAL, "m", "unloaded outer radius minus the rim centre's height above the lower of "
+                                       "the tread's lowest point and the road there (on a cleat road: the ground "
+                                       "beside the cleat); negative in the air"),
         ("contact.points", INTEGER, "-", "contact points in contact at the end of the step"),
         ("solver.iterations", INTEGER, "-", "Newton iterations in the last communication step"),
         ("energy.kinetic", REAL, "J", "kinetic energy of the tire"),
