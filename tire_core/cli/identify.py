@@ -21,7 +21,9 @@ def _mesh(text):
 
 
 def parser():
-    ap = argparse.ArgumentParser(prog="python -m tire_core.identify", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m tire_core.identify",
+                                 description="Fit chosen parameters of a tire definition to target data with the "
+                                             "virtual test rig; writes fitted.toml, report.json and report.md.")
     ap.add_argument("targets", help="targets file (TOML; example: tire_core/data/targets_example.toml)")
     ap.add_argument("--out", default="results/identify", help="output folder (default results/identify)")
     ap.add_argument("--workers", type=int, default=None,

@@ -91,10 +91,9 @@ def _body(table, path, lines, inline_arrays):
 
 def dumps(data, header=""):
     """The TOML text of the dict ``data``; ``header`` (lines) is written first as comments."""
-    lines = [f"# {h}".rstrip() for h in header.splitlines()] if header else []
-    if lines:
-        lines.append("")
+    head = [f"# {h}".rstrip() for h in header.splitlines()] if header else []
+    lines = []
     _body(data, [], lines, False)
     while lines and lines[0] == "":
         lines.pop(0)
-    return "\n".join(lines) + "\n"
+    return "\n".join(head + ([""] if head else []) + lines) + "\n"
