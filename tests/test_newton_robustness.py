@@ -132,6 +132,38 @@ def test_a_tire_on_a_falling_rim_falls_at_g_and_weighs_nothing(small_tire):
     assert late < 0.01 * m * G, f"rim force up to {late:.3g} N in free fall (weight {m * G:.1f} N)"
 
 
+def test_the_steps_reduce_without_blas(small_tire, monkeypatch, rng):
+    """The norms and dot products of the Newton loops are the project's own serial sums
+    (newton.vnorm, vdot): equal to numpy's to round-off, and a rolling force-element
+    step with its inflation and press-down calls neither np.linalg.norm nor np.dot, whose
+    OpenBLAS threads (started for vectors of over 10k entries) made the main job several
+    times slower on a 2-core machine with other jobs on it, and the sums depend on the
+    thread count."""
+    from tire_core.force_element import TireForceElement
+    from tire_core.newton import vdot, vnorm
+    a, b = rng.normal(size=(30000, 2)).T
+    assert vnorm(a) == pytest.approx(np.linalg.norm(a), rel=1e-13)
+    assert vdot(a, b) == pytest.approx(float(np.dot(a, b)), rel=1e-11, abs=1e-11 * vnorm(a) * vnorm(b))
+
+    norm, dot = np.linalg.norm, np.dot
+
+    def refuse_large(f):
+        def call(*args, **kw):
+            # per-row norms (axis given) do not reach BLAS; the vectors of this small tire
+            # are 1-2k long, the default tire's 16-80k
+            if kw.get("axis") is None and max(np.size(x) for x in args[:2]) > 500:
+                raise AssertionError("a BLAS reduction of a large vector in the solver's loop")
+            return f(*args, **kw)
+        return call
+    monkeypatch.setattr(np.linalg, "norm", refuse_large(norm))
+    monkeypatch.setattr(np, "dot", refuse_large(dot))
+    fe = TireForceElement(small_tire).initialize([0.0, 0.0, 0.3], velocity=[5.0, 0.0, 0.0], vertical_load=3000.0)
+    z = fe.initial_position[2]
+    for k in range(3):
+        fe.advance(1e-3, [5e-3 * k, 0.0, z], [1, 0, 0, 0], [5.0, 0.0, 0.0], [0.0, 5.0 / 0.31, 0.0])
+    assert fe.outputs["force"][2] > 1e3
+
+
 def test_a_tire_on_a_held_rim_balances_its_weight_by_the_rim_force(small_tire):
     """The rim held still in the air: the impulse of gravity and of the rim on the tire
     equals the tire's momentum, m g t + integral F dt = -P (F: force of the tire on

@@ -30,7 +30,7 @@ from .element import element_strains, section_energy, shell_assemble, shell_forc
 from .errors import ConvergenceError, ModelError
 from .linsolve import LinearSolver
 from .mass import MassMatrix
-from .newton import Backtracking, Evaluation, NewtonProblem, SolveFailed, State, reduce_force, solve
+from .newton import Backtracking, Evaluation, NewtonProblem, SolveFailed, State, reduce_force, solve, vdot, vnorm
 
 
 @dataclass
@@ -498,8 +498,7 @@ class MidpointIntegrator:
 
     def _inertia_noise(self, X1, D1, dt):
         """Round-off of the inertia term: the positions enter as differences over dt^2."""
-        return 4.4e-16 / dt ** 2 * (np.linalg.norm(self.mass.M_phi @ np.abs(X1))
-                                    + np.linalg.norm(self.mass.M_d @ np.abs(D1)))
+        return 4.4e-16 / dt ** 2 * (vnorm(self.mass.M_phi @ np.abs(X1)) + vnorm(self.mass.M_d @ np.abs(D1)))
 
 
 class _MidpointStep(NewtonProblem):
@@ -535,7 +534,7 @@ class _MidpointStep(NewtonProblem):
         report = {}
         r5, r6, scale, _ = self.integ.residual(self.start, x, self.noise, E1, H1, report)
         rf = r5.ravel()[self.free_flat]
-        return MidpointEvaluation(rf, float(np.linalg.norm(rf)), scale, self.noise, r6, E1, H1, report)
+        return MidpointEvaluation(rf, vnorm(rf), scale, self.noise, r6, E1, H1, report)
 
     def converged(self, x, ev):
         return ev.rn <= max(self.integ.rtol * ev.scale, 1e-300) or self.integ.dofs.n_free == 0
@@ -579,9 +578,9 @@ class _MidpointStep(NewtonProblem):
         hist = self.hist
         for j in range(len(hist) - 1):
             sj, nj = hist[j]
-            du += hist[j + 1][0] * (float(sj @ du) / nj)
+            du += hist[j + 1][0] * (vdot(sj, du) / nj)
         sl, nl = hist[-1]
-        den = 1.0 - float(sl @ du) / nl
+        den = 1.0 - vdot(sl, du) / nl
         if abs(den) < 0.1:      # nearly singular update: plain modified Newton again
             self.hist = []
             return self.integ._lu.solve(-ev.rf)
@@ -593,7 +592,7 @@ class _MidpointStep(NewtonProblem):
         # refresh the factorization when the iteration does not contract fast
         self.refresh = not integ.reuse or alpha < 1.0 or ev_new.rn > integ.contraction * ev.rn
         if alpha == 1.0 and len(self.hist) < integ.broyden_memory:
-            self.hist.append((du, float(du @ du)))
+            self.hist.append((du, vdot(du, du)))
         else:
             self.hist = []
 
@@ -625,8 +624,8 @@ def _force_scale(inertia, f6, ext, balanced):
     a factor of 7-8 of the pressure forces (48 x 10, 20 km/h), so the factor 10 leaves
     that tolerance as it was.
     """
-    full = max(np.linalg.norm(inertia), np.linalg.norm(f6), np.linalg.norm(ext))
-    motion = max(np.linalg.norm(inertia), np.linalg.norm(ext - balanced))
+    full = max(vnorm(inertia), vnorm(f6), vnorm(ext))
+    motion = max(vnorm(inertia), vnorm(ext - balanced))
     return min(full, MOTION_SCALE_FACTOR * motion)
 
 

@@ -77,6 +77,28 @@ def floor_note(rn, scale, correction):
 
 
 @njit(cache=True)
+def _dot(a, b):
+    acc = 0.0
+    for i in range(a.shape[0]):
+        acc += a[i] * b[i]
+    return acc
+
+
+def vdot(a, b):
+    """``a . b`` of two arrays of the same size (flattened), summed in index order on
+    this thread: never BLAS, whose dot and norm start threads for vectors of over 10k
+    entries (OpenBLAS), which cost a 2-core machine with other jobs on it four times the
+    time of the loop and make the sum depend on the thread count."""
+    return float(_dot(np.ascontiguousarray(a).ravel(), np.ascontiguousarray(b).ravel()))
+
+
+def vnorm(a):
+    """The Euclidean norm of an array (flattened), as :func:`vdot` (no BLAS)."""
+    a = np.ascontiguousarray(a).ravel()
+    return float(np.sqrt(_dot(a, a)))
+
+
+@njit(cache=True)
 def reduce_force(f6, T):
     """Reduced nodal forces (nn, 5) from 6-vector forces (nn, 6): ``P^T f``, the
     translations unchanged and the director part projected on the basis T (nn, 3, 2)."""

@@ -14,7 +14,7 @@ from .assembly import DofMap, internal
 from .constraints import Constraints
 from .errors import ConvergenceError, ModelError
 from .linsolve import solve_checked
-from .newton import FULL_STEP, Evaluation, NewtonProblem, SolveFailed, State, reduce_force, solve
+from .newton import FULL_STEP, Evaluation, NewtonProblem, SolveFailed, State, reduce_force, solve, vnorm
 
 __all__ = ["State", "Step", "StaticResult", "NewtonSolver", "solve_static", "require_converged"]
 
@@ -125,9 +125,9 @@ class NewtonSolver:
                 p = self.dofs.dir_block_pos[:, i, i]
                 ok = p >= 0
                 np.add.at(data, p[ok], rd[ok])
-            scale = max(np.linalg.norm(f6), np.linalg.norm(r6 - f6))
+            scale = max(vnorm(f6), vnorm(r6 - f6))
         else:
-            scale = np.linalg.norm(f6)
+            scale = vnorm(f6)
         return r5, r6, data, W, scale, float(np.sqrt(noise[0]))
 
     def newton(self, state, lam):
@@ -158,7 +158,7 @@ class _Increment(NewtonProblem):
         rf = r5.ravel()[s.dofs.free_flat]
         gap = s.prescribed_gap(state, self.lam)
         rf[s.pre_rows] = 0.0
-        return StaticEvaluation(rf, float(np.linalg.norm(rf)), scale, noise, r6, data, W, gap)
+        return StaticEvaluation(rf, vnorm(rf), scale, noise, r6, data, W, gap)
 
     def _gap_ok(self, ev):
         return ev.gap.size == 0 or np.abs(ev.gap).max() <= 1e-12 * self.size
