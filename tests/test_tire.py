@@ -210,3 +210,21 @@ def test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat():
     assert dev.max() < 0.10, f"coarse mesh with in-element points off by {np.round(dev * 100, 1)} %"
     assert nodal[0] < 0.05 * fine[0], "nodal contact should miss the cleat between the nodes"
     assert np.abs(nodal - fine).max() > 2 * np.abs(coarse - fine).max()
+
+
+def test_the_calibrated_layered_tire_builds_weighs_and_holds_its_belt():
+    """tire_core/data/225_45R17_calibrated.toml (issue 16, first pass; bench/calibration_log.md):
+    it loads and builds; its mass lies between the 7.7 kg of the MF-Swift belt (rigid
+    ring) of the smaller 205/60 R15 (real_tires.md) and 10.5 kg; and its steel belt
+    holds the radius growth within issue 16's 3 mm/bar target (the bundled
+    single-material tire grows 4.5 mm/bar), here on a coarse mesh at 1, 2 and 3 bar."""
+    from importlib import resources
+    from tire_core.mass import MassMatrix
+    from tire_core.rig import Rig, radius
+    from tire_core.tire import build_tire, load_definition
+    path = resources.files("tire_core.data").joinpath("225_45R17_calibrated.toml")
+    tire = build_tire(load_definition(path), n_around=32, n_across=8)
+    mass = float(MassMatrix(tire.model).M_phi.sum())
+    assert 7.7 < mass < 10.5, mass
+    r = radius(Rig(str(path), (32, 8)), pressures=(1e5, 2e5, 3e5))
+    assert 0.0 < r.growth * 1e8 < 3.0, r.growth * 1e8
