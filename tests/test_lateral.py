@@ -201,7 +201,10 @@ def test_step_jacobian_with_yaw_and_camber_matches_central_differences():
     near = np.nonzero(chi[:, 2] < s.ground + 0.015)[0]
     assert near.size >= 8 and not np.isin(near, tire.bead).any()
     _, _, data, _, _ = integ.tangent(start, x)
-    K = dofs.matrix(data).toarray()
+    Ksp = dofs.matrix(data)
+    K = Ksp.toarray()
+    # the tangent's sparsity pattern: element (and closure) couplings
+    pattern = dofs.matrix(np.ones_like(data)).toarray() != 0
     cols_full = (5 * near[:, None] + np.arange(5)).ravel()
     assert free[cols_full].all()                                   # the mask of free unknowns
     cols = dofs.fid[cols_full]
@@ -216,12 +219,17 @@ def test_step_jacobian_with_yaw_and_camber_matches_central_differences():
             D2, T2 = update_directors(x.D, x.T, f[:, 3:])
             r.append(integ.residual(start, State(x.X + f[:, :3], D2, T2))[0].ravel()[free])
         Kfd[:, k] = (r[0] - r[1]) / (2 * h)
-    Ks = K[:, cols]
-    err = np.abs(Ks - Kfd) / (np.abs(Kfd) + 1e-4 * np.abs(Kfd).max())
-    # 2.4e-3 measured, the same with h = 1e-8 and 1e-7: not difference noise but a small
-    # inconsistency of the tangent in this rolling state (the plate tests of
-    # test_friction_rolling.py hold 1e-3); bounded here, to be traced (see the report)
-    assert err.max() < 5e-3, f"step Jacobian off by {err.max():.2e} (entry-wise)"
+    Ks, inside = K[:, cols], pattern[:, cols]
+    big = np.abs(Kfd).max()
+    err = np.abs(Ks - Kfd) / (np.abs(Kfd) + 1e-4 * big)
+    # inside the pattern the tangent is the derivative (to 1e-3 entry-wise, as the plate
+    # tests of test_friction_rolling.py); outside it the residual still couples every node
+    # a little: the pressure's discrete-gradient correction (Pressure.force_step, a
+    # Gonzalez-type term along the non-rigid part of the step, third order small) is a
+    # dense term that the sparse tangent leaves out.  Measured at about 2.5e-7 of the
+    # largest entry (1.8 N/m against 7.4e6), the same with h = 1e-7 and 1e-8 and in-plane
+    assert err[inside].max() < 1e-3, f"step Jacobian off by {err[inside].max():.2e} (entry-wise, in the pattern)"
+    assert np.abs(Kfd[~inside]).max() < 1e-6 * big, "a coupling outside the pattern beyond the pressure correction's"
 
 
 def test_the_fmu_gives_the_lateral_force_of_the_rolling_setup(cornering, unzipdir, md, vr, tire):
