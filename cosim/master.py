@@ -122,9 +122,8 @@ class Master:
         Default: static equilibrium, the tire pressed statically with the weight of the
         quarter vehicle (the tire finds the rim height).  With ``drop_height`` [m]: at rest
         in the air, the tread that far above the road (height ``ground`` under the
-        wheel), the suspension at its static length (the spring preloaded with nothing
-        yet to react it: a_u(0) is a start transient, which the drop's summary leaves
-        out by reporting its peaks from touchdown on).  ``say(text)``, if given, is told what each stage
+        wheel), the suspension latched at its static length until the tire touches
+        (:mod:`cosim.vehicle`, "Latch"): the vehicle falls at -g from a consistent start.  ``say(text)``, if given, is told what each stage
         is before it starts.  The spin starts at free rolling, ``v / (R0 - d/3)``, with the unloaded
         radius R0 from a first initialization of the tire in the air (then reset) and
         the static deflection d estimated with the stiffness guess of
@@ -156,7 +155,8 @@ class Master:
             out = self.tire.initialize([x0, 0.0, z], q, [v, 0, 0], [0, w, 0], t0=t0)
             offset = 0.0
         self.unloaded_radius = R0
-        self.y = self.vehicle.initial_state(z, speed=v, omega=w, x=x0, body_offset=offset)
+        self.y = self.vehicle.initial_state(z, speed=v, omega=w, x=x0, body_offset=offset,
+                                            latched=drop_height is not None)
         self.out = out
         self.prev_force = out["force"].copy()
         self.prev_moment = out["moment"].copy()
@@ -213,7 +213,7 @@ class Master:
                 tire.free_state(saved)
         self.coupling_iterations += its
         self.prev_force, self.prev_moment = F0.copy(), M0.copy()
-        self.y, self.out = y1, out
+        self.y, self.out = veh.unlatch_on_contact(y1, out["contact_force"]), out
         self._last_its = its
         return True
 

@@ -2,7 +2,8 @@
 
 * :func:`cleat` -- over the 10 x 20 mm cleat at 20 and 40 km/h (the standard cleat test,
   here with the vehicle's suspension instead of a fixed axle);
-* :func:`drop` -- the quarter vehicle released at rest with the tread above the road,
+* :func:`drop` -- the quarter vehicle released at rest with the tread above the road, the
+  suspension latched at its static length until touchdown (so both masses fall at -g),
   settling to static equilibrium;
 * :func:`sine` -- a sine road; :func:`random_road` -- an ISO 8608 random road.
 
@@ -383,7 +384,8 @@ def cleat(speed_kmh=20.0, height=0.010, width=0.020, approach=0.25, beyond=None,
 
 
 def drop(height=0.02, duration=0.6, vehicle=None, **kw):
-    """The quarter vehicle at rest, tread ``height`` [m] above flat ground, released."""
+    """The quarter vehicle at rest, tread ``height`` [m] above flat ground, released with
+    its suspension latched at its static length until the tire touches (:mod:`cosim.vehicle`)."""
     check_number("height", height, strict=False, unit="m")       # 0: released with the tread touching
     _check_run(kw, check_number("duration", duration, unit="s"))
     vehicle = vehicle or QuarterCar(speed=0.0)

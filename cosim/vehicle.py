@@ -14,6 +14,13 @@ Forces
 Forward speed
     prescribed (``speed`` a number or a function of time), or driven (``speed=None``):
     (m_s + m_u) dv_x/dt = F_x.
+Latch
+    the drop test holds the suspension at its static length until the tire touches the
+    road (state entry LATCH = 1): the spring's preload is then carried by the latch, an
+    internal force, and the two masses fall together at -g, a consistent start (released
+    from a hoist, a real car's wheel hangs on its rebound stop; at the static length the
+    landing is the static load case).  The master opens the latch after the first step
+    in which the road pushes on the tire (:meth:`QuarterCar.unlatch_on_contact`).
 
 Default parameters: a passenger-car front corner loading the default 225/45 R17 tire
 (load index 91: 615 kg, 6.0 kN, ETRTO) to about 90 % of its rated load: m_s = 500 kg,
@@ -32,8 +39,8 @@ from tire_core.settings import STANDARD_GRAVITY
 #: standard gravity [m/s^2] (:data:`tire_core.settings.STANDARD_GRAVITY`, ISO 80000-3)
 GRAVITY = STANDARD_GRAVITY
 
-#: state layout
-ZS, VS, ZU, VU, X, VX, TH, OM = range(8)
+#: state layout (LATCH: 1 while the suspension is latched at its length, else 0)
+ZS, VS, ZU, VU, X, VX, TH, OM, LATCH = range(9)
 
 
 @dataclass
@@ -84,11 +91,14 @@ class QuarterCar:
         return float(self.torque(t)) if callable(self.torque) else float(self.torque)
 
     # -- equations of motion -------------------------------------------------------------
-    def initial_state(self, rim_height, speed=None, omega=0.0, x=0.0, body_offset=0.0):
+    def initial_state(self, rim_height, speed=None, omega=0.0, x=0.0, body_offset=0.0, latched=False):
         """Static equilibrium of the suspension at the rim height (the tire's static force
-        must carry the weight), moving forward at ``speed`` with spin ``omega``."""
+        must carry the weight), moving forward at ``speed`` with spin ``omega``;
+        ``latched``: the suspension held at that length until the tire touches (the
+        drop)."""
         v = self.prescribed_speed(0.0) if speed is None else speed
-        y = np.zeros(8)
+        y = np.zeros(9)
+        y[LATCH] = 1.0 if latched else 0.0
         y[ZS] = rim_height + self.body_height + body_offset
         y[ZU] = rim_height
         y[X] = x
@@ -102,11 +112,15 @@ class QuarterCar:
 
     def rates(self, t, y, force, moment):
         f = self.suspension_force(y)
-        d = np.zeros(8)
+        d = np.zeros(y.shape[0])
         d[ZS] = y[VS]
-        d[VS] = f / self.sprung_mass - self.gravity
         d[ZU] = y[VU]
-        d[VU] = (force[2] - f) / self.unsprung_mass - self.gravity
+        if y.shape[0] > LATCH and y[LATCH] > 0.5:
+            # latched: one rigid body, the latch carries what the spring and damper do not
+            d[VS] = d[VU] = force[2] / (self.sprung_mass + self.unsprung_mass) - self.gravity
+        else:
+            d[VS] = f / self.sprung_mass - self.gravity
+            d[VU] = (force[2] - f) / self.unsprung_mass - self.gravity
         v = self.prescribed_speed(t)
         if v is None:
             d[X] = y[VX]
@@ -137,6 +151,16 @@ class QuarterCar:
         if v is not None:
             y[VX] = v
         return y, mean_rim_velocity(y0, y, h)
+
+    @staticmethod
+    def unlatch_on_contact(y, contact_force):
+        """The state after a step: the latch opened once the road pushes on the tire
+        (``contact_force``, the total road force on the tire; not the rim force, which
+        in the air is the tire's small inertia reaction and not zero)."""
+        if y.shape[0] > LATCH and y[LATCH] > 0.5 and contact_force[2] > 0.0:
+            y = y.copy()
+            y[LATCH] = 0.0
+        return y
 
     def accelerations(self, t, y, force, moment):
         """(sprung, unsprung) vertical accelerations [m/s^2]."""

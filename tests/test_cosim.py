@@ -88,16 +88,18 @@ def test_iso8608_profile_has_the_class_spectrum():
 
 # -- through the FMU ---------------------------------------------------------------------------
 def test_drop_test_settles_to_the_weight(fmu_file):
-    """The quarter vehicle released with the tread 5 mm above the road settles to
-    Fz = (m_s + m_u) g within 1 %.  The damper is set to critical damping of the body
-    mode (c = 2 sqrt(k m_s) = 7.5 kN s/m) so that it settles within the test's 0.4 s:
-    a linear two-mass model with a 250 N/mm tire settles to 1 % in 0.28 s."""
+    """The quarter vehicle released with the tread 5 mm above the road, the suspension
+    latched at its static length until touchdown, settles to Fz = (m_s + m_u) g within
+    1 %.  The damper is set to critical damping of the body mode (c = 2 sqrt(k m_s) =
+    7.5 kN s/m) so that it settles within the test's 0.75 s: a linear two-mass model
+    (250 N/mm tire, both masses arriving at sqrt(2 g h) = 0.31 m/s) settles to 1 % of the
+    weight 0.60 s after the release."""
     car = QuarterCar(damper=7.5e3, speed=0.0)
-    r = sc.drop(height=0.005, duration=0.4, vehicle=car, mesh=MESH, fmu=fmu_file, progress=False)
+    r = sc.drop(height=0.005, duration=0.75, vehicle=car, mesh=MESH, fmu=fmu_file, progress=False)
     t, Fz = r.record.array("t [s]"), r.record.array("Fz [N]")
     assert Fz[0] == 0.0                      # in the air at the start
     assert Fz.max() > 1.1 * car.weight       # the landing overshoots
-    late = t > 0.35
+    late = t > 0.65
     assert np.abs(Fz[late] / car.weight - 1.0).max() < 0.01
 
 

@@ -153,10 +153,22 @@ def test_deflection_at_rest_and_in_the_air():
 
 
 # -- point 5: the drop's start ---------------------------------------------------------------
-def test_drop_reports_the_landing_not_the_start_transient():
+def test_drop_starts_consistently_and_reports_the_landing():
     r = sc.drop(height=0.01, duration=0.12, mesh=MESH, direct=True, progress=False)
     rec, s = r.record, r.summary
-    assert abs(rec.array("a_u [m/s^2]")[0]) > 100.0          # the preloaded spring's start transient ...
+    # a consistent start: the suspension latched at its static length, both masses in free
+    # fall (a_s = a_u = -g) until the tire touches (before the latch, a_u(0) was -119 m/s^2:
+    # the preloaded spring with nothing yet to react it)
+    g = 9.80665
+    assert rec.array("a_u [m/s^2]")[0] == pytest.approx(-g, abs=0.05 * g)
+    assert rec.array("a_s [m/s^2]")[0] == pytest.approx(-g, abs=0.05 * g)
+    t0 = rec.array("t [s]")
+    air = t0 < s["touchdown [s]"] - 1e-9
+    zs, zu = rec.array("z_s [m]"), rec.array("z_u [m]")
+    assert np.ptp((zs - zu)[air]) < 1e-9                      # latched: the suspension keeps its length
+    # the fall before touchdown is free: z_u = z_u(0) - g t^2 / 2 (the tire's own inertia
+    # reaction on the rim is small)
+    assert np.allclose(zu[air], zu[0] - 0.5 * g * t0[air] ** 2, atol=2e-5)
     assert 0.0 < s["touchdown [s]"] < 0.12
     assert "peak |a_u| after touchdown [m/s^2]" in s and "peak |a_u| [m/s^2]" not in s
     t = rec.array("t [s]")
