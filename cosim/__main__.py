@@ -6,18 +6,21 @@ the quarter vehicle's defaults, and writes CSV, PNG and a summary to ``--out``.
 import argparse
 import sys
 
+from tire_core.errors import ModelError
+from tire_core.settings import MeshSettings
+
 from . import scenarios as sc
 from .roads import ISO8608_GD
 
 
 def parse_mesh(text):
+    """argparse type of ``--mesh AROUNDxACROSS``: (around, across), checked by
+    :meth:`tire_core.settings.MeshSettings.parse`."""
     try:
-        a, b = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"mesh {text!r} must be AROUNDxACROSS, e.g. 48x10") from None
-    if a < 8 or b < 2:
-        raise argparse.ArgumentTypeError(f"mesh {text!r}: at least 8 elements around and 2 across")
-    return a, b
+        m = MeshSettings.parse(text)
+    except ModelError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return m.n_around, m.n_across
 
 
 def number(lo=0.0, strict=True, unit=""):

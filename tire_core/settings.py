@@ -261,6 +261,22 @@ class MeshSettings:
     def __post_init__(self):
         _check("mesh", self)
 
+    @classmethod
+    def parse(cls, text):
+        """A mesh from ``"AROUNDxACROSS"``, e.g. ``"48x10"`` (the command lines' form).
+
+        >>> MeshSettings.parse("48x10")
+        MeshSettings(n_around=48, n_across=10)
+        """
+        try:
+            a, b = (int(v) for v in str(text).lower().split("x"))
+        except ValueError:
+            raise ModelError(f"mesh {text!r} must be AROUNDxACROSS, e.g. 48x10") from None
+        try:
+            return cls(a, b)
+        except ModelError as exc:
+            raise ModelError(f"mesh {text!r}: {exc}") from None
+
 
 #: the standalone solver's mesh (tire_core.tire.build_tire, the CLIs)
 TIRE_CORE_MESH = MeshSettings(96, 20)
