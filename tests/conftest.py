@@ -88,6 +88,31 @@ def random_state(model, rng, pos_amp=0.05, rot_amp=0.3, rigid=True):
     return X, D, nodal_bases(D)
 
 
+def released_strip(damping=0.0, viscoelastic=None, tip_mm=1.0):
+    """Steel strip L = 1, b = 0.1, h = 0.01 (20 x 1 elements), clamped, at rest in its
+    static shape under a tip deflection of ``tip_mm``; returns (integrator, state, f1
+    closed form (Euler-Bernoulli), tip nodes, dt = 1 / (100 f1)), the integrator with
+    Kelvin-Voigt ``damping`` [s] and the ``viscoelastic`` Prony series, if any."""
+    from tire_core import Isotropic, Section, ShellModel
+    from tire_core.constraints import Constraints
+    from tire_core.dynamics import DynamicState, MidpointIntegrator
+    from tire_core.loads import Loads
+    from tire_core.meshes import rectangle
+    from tire_core.static import require_converged, solve_static
+    L, b, h, E, rho = 1.0, 0.1, 0.01, 2.1e11, 7850.0
+    X, conn = rectangle(L, b, 20, 1)
+    model = ShellModel(X, conn, Section(h, Isotropic(E, 0.0, density=rho)))
+    root = np.flatnonzero(np.isclose(X[:, 0], 0.0))
+    tip = np.flatnonzero(np.isclose(X[:, 0], L))
+    cons = Constraints(model.n_nodes).fix(root).clamp_director(root)
+    I, A = b * h ** 3 / 12, b * h
+    f1 = 1.875104 ** 2 / (2 * np.pi) * np.sqrt(E * I / (rho * A * L ** 4))
+    P = tip_mm * 1e-3 * 3 * E * I / L ** 3
+    st = require_converged(solve_static(model, Loads(model).nodal_force(tip, [0, 0, P / 2]), cons, steps=1)).state
+    integ = MidpointIntegrator(model, cons, rtol=1e-12, damping=damping, viscoelastic=viscoelastic)
+    return integ, DynamicState.at_rest(model, st.X, st.D), f1, tip, 1 / f1 / 100
+
+
 def fd_static_tangent(solver, X, D, T, lam, h=1e-6):
     """Central differences of the reduced static residual over the free unknowns, with
     the director unknowns applied by the rotation update.  Returns (K, K_fd)."""

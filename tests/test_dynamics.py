@@ -3,13 +3,12 @@ vibrates at its closed-form frequency."""
 import numpy as np
 import pytest
 
+from conftest import released_strip
 from tire_core import Isotropic, Section, ShellModel
-from tire_core.constraints import Constraints
 from tire_core.dynamics import DynamicState, MidpointIntegrator, simulate
 from tire_core.loads import Load, Loads
 from tire_core.mass import MassMatrix
 from tire_core.meshes import rectangle
-from tire_core.static import require_converged, solve_static
 from tire_core.tire import build_tire
 
 
@@ -74,28 +73,11 @@ def test_step_reuses_the_end_strains_of_the_step_it_continues(free_flight):
     assert new.copy().carry is None, "a copy starts a new motion"
 
 
-def _cantilever_release(damping=None):
-    """Steel strip L = 1, b = 0.1, h = 0.01, clamped, at rest in its static shape under a
-    1 mm tip deflection; returns (integrator, state, f1 closed form, tip nodes, dt)."""
-    L, b, h, E, rho = 1.0, 0.1, 0.01, 2.1e11, 7850.0
-    X, conn = rectangle(L, b, 20, 1)
-    model = ShellModel(X, conn, Section(h, Isotropic(E, 0.0, density=rho)))
-    root = np.flatnonzero(np.isclose(X[:, 0], 0.0))
-    tip = np.flatnonzero(np.isclose(X[:, 0], L))
-    cons = Constraints(model.n_nodes).fix(root).clamp_director(root)
-    I, A = b * h ** 3 / 12, b * h
-    f1 = 1.875104 ** 2 / (2 * np.pi) * np.sqrt(E * I / (rho * A * L ** 4))
-    P = 1e-3 * 3 * E * I / L ** 3
-    st = require_converged(solve_static(model, Loads(model).nodal_force(tip, [0, 0, P / 2]), cons, steps=1)).state
-    integ = MidpointIntegrator(model, cons, rtol=1e-12, damping=damping or 0.0)
-    return integ, DynamicState.at_rest(model, st.X, st.D), f1, tip, 1 / f1 / 100
-
-
 def test_cantilever_first_bending_frequency():
     """Released from a static tip deflection, the strip vibrates at
     f1 = 1.8751^2 / (2 pi) sqrt(EI / (rho A L^4)) (Euler-Bernoulli; e.g. Blevins, Formulas
     for Natural Frequency and Mode Shape, 1979, table 8-1), energy kept."""
-    integ, s, f1, tip, dt = _cantilever_release()
+    integ, s, f1, tip, dt = released_strip()
     w, E_tot = [], []
 
     def record(state, info):

@@ -133,11 +133,11 @@ def test_material_damping_gives_the_rayleigh_damping_ratio():
     """Kelvin-Voigt damping with time beta damps mode i with zeta_i = beta omega_i / 2
     (stiffness-proportional Rayleigh damping, e.g. Chopra, Dynamics of Structures, 2012,
     eq. 11.4.5); the energy falls monotonically."""
-    from test_dynamics import _cantilever_release
-    integ, s, f1, tip, dt = _cantilever_release(damping=None)
+    from conftest import released_strip
+    integ, s, f1, tip, dt = released_strip()
     zeta_target = 0.01
     beta = 2 * zeta_target / (2 * np.pi * f1)
-    integ, s, f1, tip, dt = _cantilever_release(damping=beta)
+    integ, s, f1, tip, dt = released_strip(damping=beta)
     w, E = [], []
     simulate(integ, s, dt, 400 * dt, callback=lambda st, i: (w.append(st.X[tip, 2].mean()), E.append(sum(integ.energy(st)))))
     w = np.array(w)

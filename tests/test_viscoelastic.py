@@ -5,15 +5,14 @@ vibrating strip that decays at the rate of the complex modulus."""
 import numpy as np
 import pytest
 
+from conftest import released_strip
 from tire_core import Isotropic, Section, ShellModel
 from tire_core.constraints import Constraints
 from tire_core.director import update_directors
 from tire_core.dynamics import DynamicState, MidpointIntegrator, simulate
 from tire_core.errors import ModelError
-from tire_core.loads import Loads
-from tire_core.meshes import cylinder, rectangle
+from tire_core.meshes import cylinder
 from tire_core.newton import State
-from tire_core.static import require_converged, solve_static
 from tire_core.viscoelastic import Prony, make_prony
 
 
@@ -62,30 +61,12 @@ def test_bad_constant_loss_is_refused(args, words):
 
 
 # -- the midpoint step ---------------------------------------------------------------------
-def _strip(prony, damping=0.0, tip_mm=1.0):
-    """Steel strip L = 1, b = 0.1, h = 0.01, clamped, released at rest from its static
-    shape under a tip deflection (tests/test_dynamics.py); (integrator, state, f1, tip,
-    dt)."""
-    L, b, h, E, rho = 1.0, 0.1, 0.01, 2.1e11, 7850.0
-    X, conn = rectangle(L, b, 20, 1)
-    model = ShellModel(X, conn, Section(h, Isotropic(E, 0.0, density=rho)))
-    root = np.flatnonzero(np.isclose(X[:, 0], 0.0))
-    tip = np.flatnonzero(np.isclose(X[:, 0], L))
-    cons = Constraints(model.n_nodes).fix(root).clamp_director(root)
-    I, A = b * h ** 3 / 12, b * h
-    f1 = 1.875104 ** 2 / (2 * np.pi) * np.sqrt(E * I / (rho * A * L ** 4))     # Euler-Bernoulli
-    P = tip_mm * 1e-3 * 3 * E * I / L ** 3
-    st = require_converged(solve_static(model, Loads(model).nodal_force(tip, [0, 0, P / 2]), cons, steps=1)).state
-    integ = MidpointIntegrator(model, cons, rtol=1e-12, damping=damping, viscoelastic=prony)
-    return integ, DynamicState.at_rest(model, st.X, st.D), f1, tip, 1 / f1 / 100
-
-
 def test_step_dissipates_what_the_law_says_and_never_creates_energy():
     """Kinetic + strain + branch energy falls by exactly the step's dissipation (to the
     Newton tolerance, 1e-9 of the energy over 200 steps), the dissipation of every step
     is >= 0, and the total never rises; with Kelvin-Voigt damping on as well."""
     prony = Prony((0.15, 0.1), (1 / (2 * np.pi * 8.0), 1 / (2 * np.pi * 80.0)))
-    integ, s, f1, tip, dt = _strip(prony, damping=2e-5)
+    integ, s, f1, tip, dt = released_strip(damping=2e-5, viscoelastic=prony)
     E0 = integ.total_energy(s)
     total, lost, lost_steps = [], [0.0], []
 
@@ -108,7 +89,7 @@ def test_vibrating_strip_decays_at_the_rate_of_the_complex_modulus():
     equation of m x'' + k (x + g z) = 0, z' = x' - z / tau).  The strip's decay rate and
     frequency are those of its complex root, to 3 % and 1 %."""
     g, tau = 0.2, 1 / (2 * np.pi * 8.4)
-    integ, s, f1, tip, dt = _strip(Prony((g,), (tau,)))
+    integ, s, f1, tip, dt = released_strip(viscoelastic=Prony((g,), (tau,)))
     w = []
     simulate(integ, s, dt, 400 * dt, callback=lambda state, info: w.append(state.X[tip, 2].mean()))
     w = np.array(w)
