@@ -6,21 +6,14 @@ the quarter vehicle's defaults, and writes CSV, PNG and a summary to ``--out``.
 import argparse
 import sys
 
-from tire_core.errors import ModelError
-from tire_core.settings import MeshSettings
+from tire_core.settings import mesh_argument
 
 from . import scenarios as sc
 from .roads import ISO8608_GD
 
 
-def parse_mesh(text):
-    """argparse type of ``--mesh AROUNDxACROSS``: (around, across), checked by
-    :meth:`tire_core.settings.MeshSettings.parse`."""
-    try:
-        m = MeshSettings.parse(text)
-    except ModelError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return m.n_around, m.n_across
+#: argparse type of ``--mesh AROUNDxACROSS`` (bench/ imports it by this name)
+parse_mesh = mesh_argument
 
 
 def number(lo=0.0, strict=True, unit=""):

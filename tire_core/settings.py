@@ -278,6 +278,18 @@ class MeshSettings:
             raise ModelError(f"mesh {text!r}: {exc}") from None
 
 
+def mesh_argument(text):
+    """The argparse type of a ``--mesh AROUNDxACROSS`` option (the rig's, the
+    identification's, the co-simulation's): (around, across), checked by
+    :meth:`MeshSettings.parse`, a bad value refused with its message."""
+    import argparse
+    try:
+        m = MeshSettings.parse(text)
+    except ModelError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return m.n_around, m.n_across
+
+
 #: the standalone solver's mesh (tire_core.tire.build_tire, the CLIs)
 TIRE_CORE_MESH = MeshSettings(96, 20)
 #: the FMU's and the co-simulation's mesh, with :data:`COSIM_SETTINGS`: the cheapest

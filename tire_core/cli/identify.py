@@ -8,7 +8,7 @@ The progress bar needs tqdm (optional).
 import argparse
 import sys
 
-from . import mesh_arg
+from ..settings import mesh_argument
 from ..errors import ModelError
 from ..identify import IdentificationError, identify, load_targets, write
 
@@ -23,7 +23,7 @@ def parser():
                     help="processes evaluating the Jacobian's points in parallel (default the file's, else 1)")
     ap.add_argument("--max-evaluations", type=int, default=None,
                     help="cap on the fit's evaluations (default the file's, else 60)")
-    ap.add_argument("--mesh", type=mesh_arg, default=None, help="override the file's mesh, AROUNDxACROSS")
+    ap.add_argument("--mesh", type=mesh_argument, default=None, help="override the file's mesh, AROUNDxACROSS")
     ap.add_argument("--no-sensitivity", action="store_true",
                     help="skip the sensitivity matrix at the solution (saves one evaluation per parameter)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import rig as R
 from ..rig.context import RIG_DT, RIG_MESH, Rig, RigSettings
-from . import mesh_arg
+from ..settings import mesh_argument
 from ..errors import ModelError
 from ..tire import build_tire
 from .press import _bar
@@ -56,7 +56,7 @@ def parser():
     ap = argparse.ArgumentParser(prog="python -m tire_core.rig", description=__doc__.splitlines()[0])
     ap.add_argument("--tire", default=None, help="tire definition TOML (default: the bundled 225/45 R17)")
     ap.add_argument("--size", default=None, help="size string overriding the file's, e.g. '205/55 R16'")
-    ap.add_argument("--mesh", type=mesh_arg, default=RIG_MESH,
+    ap.add_argument("--mesh", type=mesh_argument, default=RIG_MESH,
                     help=f"elements around x across (default {RIG_MESH[0]}x{RIG_MESH[1]})")
     ap.add_argument("--only", default=",".join(R.MEASUREMENTS),
                     help=f"measurements, comma-separated (default all: {','.join(R.MEASUREMENTS)})")
