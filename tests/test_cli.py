@@ -51,3 +51,33 @@ def test_cleat_cli_writes_histories_and_plot(tmp_path):
     assert w_f[0] == pytest.approx(w_p[0], rel=1e-3)      # from the same free-rolling start
     assert Fz_f[0] == pytest.approx(Fz_p[0], rel=1e-3)
     assert (out / "cleat.png").stat().st_size > 0
+
+
+def test_cleat_cli_writes_a_vtk_time_series(tmp_path):
+    """--vtk N writes every N-th step as a VTU file and a .pvd index that lists them in
+    time order; each frame reads back with meshio with the mesh's points and cells, the
+    displacement, and the cell fields, and the tread carries contact pressure in it
+    (the tire stands on the ground)."""
+    import xml.etree.ElementTree as ET
+    meshio = pytest.importorskip("meshio")
+    from tire_core.cli import cleat
+    out = tmp_path / "cleat"
+    assert cleat.main(["--around", "24", "--across", "6", "--speed", "20", "--distance", "0.01", "--rig", "free",
+                       "--dt", "2e-4", "--vtk", "4", "--out", str(out)]) == 0
+    pvd = out / "vtk" / "cleat_20kmh_free.pvd"
+    sets = ET.parse(pvd).getroot().findall("./Collection/DataSet")
+    assert len(sets) == 3                                   # steps 1, 5, 9 of 9
+    times = [float(d.get("timestep")) for d in sets]
+    assert times == sorted(times) and times[1] - times[0] == pytest.approx(4 * 2e-4)
+    for d in sets:
+        m = meshio.read(pvd.parent / d.get("file"))
+        assert m.points.shape == (24 * 7, 3) and m.cells[0].data.shape == (24 * 6, 4)
+        assert np.abs(m.point_data["displacement"]).max() > 1e-3
+        cd = {k: v[0] for k, v in m.cell_data.items()}
+        for k in ("contact pressure [Pa]", "tread deflection [m]", "membrane strain E11", "membrane strain E22",
+                  "membrane strain 2E12"):
+            assert cd[k].shape == (24 * 6,) and np.all(np.isfinite(cd[k])), k
+        assert cd["contact pressure [Pa]"].max() > 1e4 and cd["contact pressure [Pa]"].min() == 0.0
+    with pytest.raises(SystemExit) as exc:                 # a negative interval is refused at once
+        cleat.main(["--vtk", "-1", "--out", str(out)])
+    assert exc.value.code == 2

@@ -24,7 +24,7 @@ RIG_LABELS = {"prescribed": "prescribed spin", "free": "free spin"}
 
 
 def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=0.02, settings=ROLLING_SETTINGS,
-              progress=None, calibrate=True, spin="prescribed", spin_inertia=SPIN_INERTIA, slip=None):
+              progress=None, calibrate=True, spin="prescribed", spin_inertia=SPIN_INERTIA, slip=None, frames=None):
     """Fixed-axle cleat run; returns the :class:`~tire_core.rolling.RollingRun`.
 
     The axle starts ``cleat_x`` before the cleat (default: 10 mm more than the distance
@@ -35,7 +35,8 @@ def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=
     [kg m^2] of rim, hub and brake.  The spin is (or starts at) ``slip`` relative to
     speed / (R0 - deflection/3); by default, with ``calibrate``, the free-rolling slip
     found by :func:`~tire_core.rolling.free_rolling_slip` (two short runs on flat ground
-    first), else 0.
+    first), else 0.  ``frames(setup, state)``, if given, is called after every step (the
+    VTK series of ``--vtk``).
     """
     v = speed_kmh / 3.6
     if slip is None:
@@ -43,9 +44,24 @@ def cleat_run(tire, speed_kmh, distance=0.35, cleat_x=None, dt=1e-4, deflection=
     s = cleat_setup(tire, v, deflection, cleat_x=cleat_x, slip=slip, settings=settings, spin=spin,
                     spin_inertia=spin_inertia)
     t_end = dt * max(1, int(round(distance / v / dt)))
-    r = run(s, t_end, dt=dt, progress=progress)
+    r = run(s, t_end, dt=dt, progress=progress,
+            callback=None if frames is None else (lambda st, info: frames(s, st)))
     r.cleat_x = s.cleat_x
     return r
+
+
+def _vtk_frames(folder, name, every):
+    """A ``frames(setup, state)`` callback writing every ``every``-th step to a
+    :class:`~tire_core.cli.vtk.VtkSeries` (the first step included)."""
+    from .vtk import VtkSeries, frame_fields
+    series = VtkSeries(folder, name)
+    count = [0]
+
+    def frames(setup, state):
+        if count[0] % every == 0:
+            series.add(state.t, setup.model, state.X, state.D, frame_fields(setup, state))
+        count[0] += 1
+    return frames
 
 
 def csv_name(speed_kmh, spin):
@@ -83,8 +99,14 @@ def main(argv=None):
     ap.add_argument("--damping", type=float, default=DEFAULT_DAMPING, help="Kelvin-Voigt damping time [s]")
     ap.add_argument("--no-calibrate", action="store_true", help="spin at (or start the free spin at) "
                                                                 "speed / (R0 - deflection/3) as it is")
+    ap.add_argument("--vtk", type=int, default=0, metavar="N",
+                    help="write the deformed tire every N steps as a VTU time series with a .pvd index "
+                         "(ParaView; meshio): displacement, contact pressure, tread deflection, membrane "
+                         "strains; 0 = none (default)")
     ap.add_argument("--out", default="results/cleat")
     a = ap.parse_args(argv)
+    if a.vtk < 0:
+        ap.error(f"--vtk {a.vtk}: the interval must be a whole number of steps >= 0 (0 = no VTK)")
     rigs = list(dict.fromkeys(a.rig))
     os.makedirs(a.out, exist_ok=True)
     tire = build_tire(a.tire, None, a.around, a.across)
@@ -95,8 +117,9 @@ def main(argv=None):
         slip = free_rolling_slip(tire, v / 3.6, settings=settings) if not a.no_calibrate else 0.0
         for rig in rigs:
             bar, progress = _progress_bar(f"cleat at {v:g} km/h, {RIG_LABELS[rig]}")
+            frames = _vtk_frames(os.path.join(a.out, "vtk"), f"cleat_{v:g}kmh_{rig}", a.vtk) if a.vtk else None
             r = cleat_run(tire, v, distance=a.distance, dt=a.dt, settings=settings, progress=progress, spin=rig,
-                          spin_inertia=a.spin_inertia, slip=slip)
+                          spin_inertia=a.spin_inertia, slip=slip, frames=frames)
             if bar is not None:
                 bar.close()
             runs[v, rig] = r
