@@ -81,3 +81,20 @@ def test_cleat_cli_writes_a_vtk_time_series(tmp_path):
     with pytest.raises(SystemExit) as exc:                 # a negative interval is refused at once
         cleat.main(["--vtk", "-1", "--out", str(out)])
     assert exc.value.code == 2
+
+
+def test_cleat_cli_writes_an_animation(tmp_path):
+    """--animate N writes a GIF of every N-th step: the right number of frames, and
+    frames that differ (the tire rolls)."""
+    pytest.importorskip("matplotlib")
+    from PIL import Image, ImageChops
+    from tire_core.cli import cleat
+    out = tmp_path / "cleat"
+    assert cleat.main(["--around", "24", "--across", "6", "--speed", "20", "--distance", "0.01", "--rig", "free",
+                       "--dt", "2e-4", "--animate", "4", "--out", str(out)]) == 0
+    gif = Image.open(out / "cleat_20kmh_free.gif")
+    assert gif.n_frames == 3                              # steps 1, 5, 9 of 9
+    gif.seek(0)
+    first = gif.convert("RGB")
+    gif.seek(2)
+    assert ImageChops.difference(first, gif.convert("RGB")).getbbox() is not None

@@ -64,6 +64,23 @@ def _vtk_frames(folder, name, every):
     return frames
 
 
+def _animation_frames(every):
+    """The frame collector of ``--animate`` (None without matplotlib, said once)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("matplotlib not installed: no animation", file=sys.stderr)
+        return None
+    from .animate import Frames
+    return Frames(every)
+
+
+def _write_animation(frames, path, title):
+    from .animate import write_gif
+    write_gif(frames, path, title)
+    print(f"wrote {path} ({len(frames.t)} frames)")
+
+
 def csv_name(speed_kmh, spin):
     """File name of a run's time histories: the speed and the rig."""
     return f"cleat_{speed_kmh:g}kmh_{spin}.csv"
@@ -103,10 +120,14 @@ def main(argv=None):
                     help="write the deformed tire every N steps as a VTU time series with a .pvd index "
                          "(ParaView; meshio): displacement, contact pressure, tread deflection, membrane "
                          "strains; 0 = none (default)")
+    ap.add_argument("--animate", type=int, default=0, metavar="N",
+                    help="write a GIF of the deforming tire (side view and contact patch) from every N-th step "
+                         "(matplotlib); 0 = none (default)")
     ap.add_argument("--out", default="results/cleat")
     a = ap.parse_args(argv)
-    if a.vtk < 0:
-        ap.error(f"--vtk {a.vtk}: the interval must be a whole number of steps >= 0 (0 = no VTK)")
+    for flag, n in (("--vtk", a.vtk), ("--animate", a.animate)):
+        if n < 0:
+            ap.error(f"{flag} {n}: the interval must be a whole number of steps >= 0 (0 = none)")
     rigs = list(dict.fromkeys(a.rig))
     os.makedirs(a.out, exist_ok=True)
     tire = build_tire(a.tire, None, a.around, a.across)
@@ -117,9 +138,17 @@ def main(argv=None):
         slip = free_rolling_slip(tire, v / 3.6, settings=settings) if not a.no_calibrate else 0.0
         for rig in rigs:
             bar, progress = _progress_bar(f"cleat at {v:g} km/h, {RIG_LABELS[rig]}")
-            frames = _vtk_frames(os.path.join(a.out, "vtk"), f"cleat_{v:g}kmh_{rig}", a.vtk) if a.vtk else None
+            name = f"cleat_{v:g}kmh_{rig}"
+            callbacks = [_vtk_frames(os.path.join(a.out, "vtk"), name, a.vtk)] if a.vtk else []
+            anim = _animation_frames(a.animate) if a.animate else None
+            if anim is not None:
+                callbacks.append(anim)
+            frames = (lambda setup, state: [f(setup, state) for f in callbacks]) if callbacks else None
             r = cleat_run(tire, v, distance=a.distance, dt=a.dt, settings=settings, progress=progress, spin=rig,
                           spin_inertia=a.spin_inertia, slip=slip, frames=frames)
+            if anim is not None:
+                _write_animation(anim, os.path.join(a.out, f"{name}.gif"),
+                                 f"{v:g} km/h, {RIG_LABELS[rig]}, {a.around} x {a.across}")
             if bar is not None:
                 bar.close()
             runs[v, rig] = r

@@ -1,0 +1,78 @@
+"""An animation of the deforming tire over the road (matplotlib, the ``plot`` extra):
+a side view of the crown's centre line and the rim over the road profile, and the
+contact patch seen from below, coloured by contact pressure.  Frames are collected during
+a run (:class:`Frames`, a ``frames(setup, state)`` callback of
+:func:`tire_core.cli.cleat.cleat_run`) and written as a GIF (:func:`write_gif`, through
+matplotlib's Pillow writer)."""
+import numpy as np
+
+
+class Frames:
+    """Collect every ``every``-th step (the first included): the outer surface's centre
+    line around the crown and the bead ring (for the side view), and the contact points
+    in contact with their pressure (for the patch)."""
+
+    def __init__(self, every):
+        self.every = int(every)
+        self.count = 0
+        self.t, self.crown, self.bead, self.patch = [], [], [], []
+        self.road = None
+
+    def __call__(self, setup, state):
+        if self.count % self.every == 0:
+            tire = setup.tire
+            chi = tire.outer_surface(state.X, state.D)
+            m1 = tire.n_around
+            j = tire.n_across // 2
+            ring = np.arange(m1)
+            self.t.append(float(state.t))
+            self.crown.append(chi[ring + m1 * j][:, [0, 2]])
+            self.bead.append(state.X[tire.bead[:m1]][:, [0, 2]])
+            cp = setup.contact.patch(state.X, state.D)
+            self.patch.append(cp[cp[:, 2] > 0.0][:, :3])
+            self.road = setup.road
+        self.count += 1
+
+
+def write_gif(frames, path, title="", fps=10):
+    """Write the collected :class:`Frames` as a GIF at ``path``; returns the path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    if not frames.t:
+        raise ValueError("no frames collected: the run took no step")
+    allx = np.concatenate([c[:, 0] for c in frames.crown])
+    xr = (allx.min() - 0.05, allx.max() + 0.05)
+    xs = np.linspace(*xr, 400)
+    road = np.asarray(frames.road.height(xs, np.zeros_like(xs)), float)
+    pmax = max((p[:, 2].max() for p in frames.patch if p.size), default=1.0)
+    fig, (side, below) = plt.subplots(1, 2, figsize=(10, 4.6), gridspec_kw={"width_ratios": [1.3, 1]})
+    crown_line, = side.plot([], [], "-", color="tab:blue", lw=1.5, label="crown centre line")
+    bead_line, = side.plot([], [], "-", color="0.4", lw=1.0, label="bead (rim)")
+    side.fill_between(xs, road, road.min() - 0.05, color="0.8")
+    side.plot(xs, road, color="0.3", lw=1.0)
+    side.set(xlim=xr, ylim=(road.min() - 0.02, np.concatenate([c[:, 1] for c in frames.crown]).max() + 0.02),
+             aspect="equal", xlabel="x [m]", ylabel="z [m]", title="side view")
+    side.legend(loc="upper right", fontsize="small")
+    scat = below.scatter([], [], c=[], s=6, cmap="viridis", vmin=0.0, vmax=pmax / 1e3)
+    below.set(xlabel="x [m]", ylabel="y [m]", title="contact patch from below", aspect="equal")
+    fig.colorbar(scat, ax=below, label="contact pressure [kPa]")
+    head = fig.suptitle(title)
+
+    def draw(k):
+        c, b, p = frames.crown[k], frames.bead[k], frames.patch[k]
+        crown_line.set_data(np.r_[c[:, 0], c[:1, 0]], np.r_[c[:, 1], c[:1, 1]])
+        bead_line.set_data(np.r_[b[:, 0], b[:1, 0]], np.r_[b[:, 1], b[:1, 1]])
+        scat.set_offsets(p[:, :2] if p.size else np.zeros((0, 2)))
+        scat.set_array(p[:, 2] / 1e3 if p.size else np.zeros(0))
+        if p.size:
+            cx = 0.5 * (p[:, 0].min() + p[:, 0].max())
+            below.set(xlim=(cx - 0.12, cx + 0.12), ylim=(-0.13, 0.13))
+        head.set_text(f"{title}  t = {frames.t[k] * 1e3:.1f} ms")
+        return crown_line, bead_line, scat, head
+
+    anim = FuncAnimation(fig, draw, frames=len(frames.t), blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path
