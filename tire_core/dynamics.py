@@ -220,6 +220,17 @@ class MidpointIntegrator:
         modified Newton).  Superlinear instead of linear convergence for the price of a
         few dot products; the memory is dropped at every refresh, after a damped step and
         after ``broyden_memory`` steps.
+    corotate : bool
+        Turn the kept factorization and the chord predictor with the held motion (the
+        rim; default True): the solve with a factorization formed before the rim turned
+        is made in coordinates turned with it (:meth:`_MidpointStep._solve`), and the
+        chord is turned by the rim's turn over the step.  Only the iteration changes;
+        the converged step is judged on the same residual.  In the 20 km/h cleat run on
+        the FMU's settings (128 x 20, 3 substeps of a 1 ms step) it cuts the
+        factorizations per step from 2.2 to 1.0 and the CPU time by 20-40 % with the
+        calibrated tire, whose steel belt made the unturned factorization useless after
+        one substep, and the iterations by 17 % (CPU 0-10 %) with the paper's tire
+        (bench/bench_corotate.py).
     linear_solver : {"auto", "superlu", "pardiso"}, optional
         Sparse direct solver of the tangent (:class:`~tire_core.linsolve.LinearSolver`;
         default: ``SHELLTIRE_LINEAR_SOLVER`` or "auto", PARDISO when MKL is installed).
@@ -243,7 +254,7 @@ class MidpointIntegrator:
     def __init__(self, model, constraints=None, loads=None, motion=None, rtol=1e-10, max_iter=20,
                  reuse=True, contraction=0.7, load_factor=None, damping=0.0, predictor="chord",
                  broyden=True, broyden_memory=10, linear_solver=None, linear_precision="single",
-                 line_search=None, viscoelastic=None, track_dissipation=True):
+                 line_search=None, viscoelastic=None, track_dissipation=True, corotate=True):
         self.model = model
         self.prony = viscoelastic
         self.track_dissipation = bool(track_dissipation)
@@ -278,6 +289,13 @@ class MidpointIntegrator:
         self.n_history = 0 if loads is None else int(loads.history_size)
         self.held_trans = ~free[:, :3]
         self.held_dir = ~free[:, 3]
+        # a kept factorization is turned with the motion (_MidpointStep._solve) only where
+        # each node's translations are all free or all held
+        ft, fd = free[:, :3], free[:, 3:]
+        self.turnable = bool(np.all(ft.all(axis=1) | (~ft).all(axis=1)) and np.all(fd[:, 0] == fd[:, 1]))
+        self.corotate = bool(corotate)
+        self.where = np.full(free.shape, -1, np.int64)      # each free unknown's place in the system
+        self.where[free] = np.arange(int(free.sum()))
         if motion is not None:
             self.held_trans[motion.nodes] = False
             self.held_dir[motion.nodes] = False
@@ -418,6 +436,17 @@ class MidpointIntegrator:
         if chord:
             Vp = 0.5 * (V0 + state.carry.V0)
             Wp = 0.5 * (W0 + state.carry.W0)
+            if self.corotate and self.motion is not None:
+                # the last step's chord turned on with the held motion (the rim): a
+                # spinning tire's nodes move on circles, which the chord alone leaves
+                # off by a dt^2 at every step (the steel belt's membrane then gives the
+                # start a residual of hundreds of newtons)
+                nodes = self.motion.nodes
+                Q = _fit_turn(X0[nodes], self.motion.pose(state.t + dt)[0])
+                if Q is not None:
+                    vc = Vp[nodes].mean(axis=0)
+                    Vp = vc + (Vp - vc) @ Q.T
+                    Wp = Wp @ Q.T
         X1 = X0 + dt * Vp
         beta = dt * np.einsum("ncj,nc->nj", state.T, Wp)
         D1, T1 = update_directors(D0, state.T, beta)
@@ -509,7 +538,7 @@ class _MidpointStep(NewtonProblem):
     def __init__(self, integ, start, t1):
         self.integ, self.start = integ, start
         self.free_flat, self.n_nodes, self.size = integ.dofs.free_flat, integ.model.n_nodes, integ.size
-        self.where = f"t = {t1:.6g} s"
+        self.where, self.t1 = f"t = {t1:.6g} s", t1
         self.factorizations = 0
         if integ._lu is None and integ._pending is not None and integ.reuse:
             # a restored state's factorization, formed again where it was formed first
@@ -521,6 +550,8 @@ class _MidpointStep(NewtonProblem):
                 pass            # singular there: this step factorizes at its own iterate
         self.refresh = integ._lu is None or not integ.reuse
         self.hist = []       # Broyden: the full steps taken since the last factorization
+        self.turn = False    # the turn of the held motion since the kept factorization (_kept_turn)
+        self.x0 = None       # the step's first iterate
         # the round-off size of the residual (noise) is estimated once per step, and only
         # when the residual may have come down to it: below 1e-6 of the force scale, or
         # below 1e-4 of it in an iteration that did not halve it (a stall; the floor of a
@@ -562,16 +593,39 @@ class _MidpointStep(NewtonProblem):
     def direction(self, x, ev):
         integ = self.integ
         fresh = self.refresh
+        if self.x0 is None:
+            self.x0 = x
         if fresh:
             # the Jacobian is assembled only when it is factorized anew
             integ._factorize_at(self.start, x, self.noise)
             self.factorizations += 1
-        du = integ._lu.solve(-ev.rf)
+            self.turn = None        # formed at this step's rim pose: no turn since
+        du = self._solve(-ev.rf)
         if fresh or not integ.broyden:
             self.hist = []
         elif self.hist:
             du = self._broyden(du, ev)
         return du, fresh
+
+    def _solve(self, rhs):
+        """The kept factorization's solve, turned with the held motion (the rim).
+
+        A Jacobian J_f formed before the rim turned is that of the turned tire only in
+        turned coordinates: J ~ P J_f P^T, with P a rotation Q_i on each node's
+        translations and a 2 x 2 map C_i of its director unknowns (in the nodal bases of
+        then and now), so the solve is P J_f^-1 P^T rhs (:func:`_kept_turn`).  The steel
+        belt's membrane is a few hundred times stiffer than the mass term 4 M / dt^2: an
+        unturned Jacobian one substep old at 20 km/h (6 mrad) is already off by about a
+        third, and a kept factorization no longer contracts (with the calibrated tire,
+        a factorization at nearly every substep).  Broyden's updates and the contraction
+        test work on the turned solve as on any other approximate inverse."""
+        integ = self.integ
+        if self.turn is False:
+            self.turn = _kept_turn(integ, self.t1, self.x0) if integ.corotate else None
+        if self.turn is None:
+            return integ._lu.solve(rhs)
+        Q, C = self.turn
+        return _turned(integ._lu.solve(_turned(rhs, integ.where, Q, C, False)), integ.where, Q, C, True)
 
     def _broyden(self, du, ev):
         """Broyden's good update of the reused factorization, in the recursive form for
@@ -585,7 +639,7 @@ class _MidpointStep(NewtonProblem):
         den = 1.0 - vdot(sl, du) / nl
         if abs(den) < 0.1:      # nearly singular update: plain modified Newton again
             self.hist = []
-            return self.integ._lu.solve(-ev.rf)
+            return self._solve(-ev.rf)
         du /= den
         return du
 
@@ -606,6 +660,134 @@ class _MidpointStep(NewtonProblem):
 
     def failed(self):
         self.integ.forget_factorization()
+
+
+#: turns of the held motion smaller than this [rad] leave the kept factorization as it is
+SMALLEST_TURN = 1e-9
+
+
+def _fit_turn(A, B):
+    """The rotation Q (3, 3) that best carries the points A (k, 3) onto B about their
+    centroids, by least squares (Kabsch 1976, Acta Cryst. A32, 922: the SVD of their
+    centred cross-covariance).  None for a turn below :data:`SMALLEST_TURN` (its sine,
+    from the skew part of Q, which round-off does not lift to 1e-8 as the trace does),
+    or for points on a line, whose turn about it is not defined."""
+    A = A - A.mean(axis=0)
+    B = B - B.mean(axis=0)
+    if len(A) < 3 or np.linalg.svd(A, compute_uv=False)[1] <= 1e-9 * np.abs(A).max():
+        return None
+    U, _, Vt = np.linalg.svd(A.T @ B)
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    Q = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    sine = 0.5 * np.linalg.norm([Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]])
+    return None if sine < SMALLEST_TURN and np.trace(Q) > 0 else Q
+
+
+@njit(cache=True)
+def _node_turns(Q, Df, D1, Tf, T1):
+    """Each node's turn since a factorization: Q (3, 3), the rim's, followed by the least
+    rotation (about a x b, Rodrigues: R = I + K + K^2 / (1 + a.b)) from its director
+    then turned, a = Q d_f, to its director now, b = d_1 (none where they are more than
+    90 degrees apart, which a director does not turn in a step); and the map of its
+    director unknowns, C = T_1^T Q_i T_f.  Returns Qn (nn, 3, 3), C (nn, 2, 2)."""
+    nn = Df.shape[0]
+    Qn = np.empty((nn, 3, 3))
+    C = np.empty((nn, 2, 2))
+    a = np.empty(3)
+    b = np.empty(3)
+    k = np.empty(3)
+    R = np.empty((3, 3))
+    for n in range(nn):
+        na = nb = 0.0
+        for i in range(3):
+            a[i] = Q[i, 0] * Df[n, 0] + Q[i, 1] * Df[n, 1] + Q[i, 2] * Df[n, 2]
+            b[i] = D1[n, i]
+            na += a[i] * a[i]
+            nb += b[i] * b[i]
+        na, nb = np.sqrt(na), np.sqrt(nb)
+        c = 0.0
+        for i in range(3):
+            a[i] /= na
+            b[i] /= nb
+            c += a[i] * b[i]
+        k[0] = a[1] * b[2] - a[2] * b[1]
+        k[1] = a[2] * b[0] - a[0] * b[2]
+        k[2] = a[0] * b[1] - a[1] * b[0]
+        if c <= 0.0:
+            k[:] = 0.0
+            c = 0.0
+        f = 1.0 / (1.0 + c)
+        # R = I + K + K K / (1 + c), K the cross-product matrix of k: K K = k k^T - |k|^2 I
+        kk = k[0] * k[0] + k[1] * k[1] + k[2] * k[2]
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = f * k[i] * k[j]
+            R[i, i] += 1.0 - f * kk
+        R[0, 1] -= k[2]
+        R[0, 2] += k[1]
+        R[1, 2] -= k[0]
+        R[1, 0] += k[2]
+        R[2, 0] -= k[1]
+        R[2, 1] += k[0]
+        for i in range(3):
+            for j in range(3):
+                Qn[n, i, j] = R[i, 0] * Q[0, j] + R[i, 1] * Q[1, j] + R[i, 2] * Q[2, j]
+        for p in range(2):
+            for q in range(2):
+                acc = 0.0
+                for i in range(3):
+                    qt = Qn[n, i, 0] * Tf[n, 0, q] + Qn[n, i, 1] * Tf[n, 1, q] + Qn[n, i, 2] * Tf[n, 2, q]
+                    acc += T1[n, i, p] * qt
+                C[n, p, q] = acc
+    return Qn, C
+
+
+@njit(cache=True)
+def _turned(x, where, Qn, C, back):
+    """The free unknowns ``x`` turned node by node: P^T x (``back`` False) or P x (True),
+    with P the rotation Qn_i on each node's translations and C_i on its director
+    unknowns; ``where`` (nn, 5): each unknown's place in x, -1 where held (a node's
+    translations, and its director unknowns, are all free or all held)."""
+    y = np.empty_like(x)
+    nn = where.shape[0]
+    for n in range(nn):
+        if where[n, 0] >= 0:
+            for i in range(3):
+                acc = 0.0
+                for j in range(3):
+                    acc += (Qn[n, i, j] if back else Qn[n, j, i]) * x[where[n, j]]
+                y[where[n, i]] = acc
+        if where[n, 3] >= 0:
+            for p in range(2):
+                acc = 0.0
+                for q in range(2):
+                    acc += (C[n, p, q] if back else C[n, q, p]) * x[where[n, 3 + q]]
+                y[where[n, 3 + p]] = acc
+    return y
+
+
+def _kept_turn(integ, t1, x0):
+    """How the tire turned since the kept factorization was formed: ``(Q, C)`` with
+    Q (nn, 3, 3) a rotation of each node's translations and C (nn, 2, 2) the map of its
+    director unknowns, or None (no held motion, no factorization recipe, a turn below
+    :data:`SMALLEST_TURN`, or a node whose translations or director are free in part).
+
+    The rim's turn is fitted to the held nodes (:func:`_fit_turn`: from where they were
+    at the factorization to where the motion puts them at this step's end).  Each node
+    turns with it, corrected by the least rotation from its director so turned to its
+    director at this step's first iterate ``x0``: the tread in the contact patch, which
+    the road holds flat while the rim turns, then keeps its orientation.  C maps the
+    director unknowns in the nodal basis of the factorization, turned, to those in the
+    basis of ``x0``: the bases are transported without drill, so a sidewall node spun
+    about its own director keeps its basis while the rim turns, and without C its
+    unknowns would be mixed up by the whole turn since the factorization."""
+    motion, recipe = integ.motion, integ._recipe
+    if motion is None or recipe is None or not integ.turnable:
+        return None
+    Q = _fit_turn(recipe.x.X[motion.nodes], motion.pose(t1)[0])
+    if Q is None:
+        return None
+    return _node_turns(Q, recipe.x.D, x0.D, recipe.x.T, x0.T)
 
 
 #: the tolerance's scale is at most this many times the forces that move the tire
