@@ -234,3 +234,33 @@ def test_the_calibrated_layered_tire_builds_weighs_and_holds_its_belt():
     base = Rig(tire).config.base
     assert base.contact.friction.tread_stiffness == 2.0e8 and base.viscoelastic.loss_factor == 0.18
     assert base.viscoelastic.band_low == 3.0 and base.damping == 0.0
+
+
+def test_a_mesh_coarser_than_the_regions_is_laid_out_evenly_and_names_the_regions_left_out():
+    """The calibrated tire has 7 regions across (beads, sidewalls, shoulders, tread).
+    With fewer elements across, the mesh is even in arc length and each element takes
+    the region at its middle: the narrow bead/apex regions (18 mm) get no element at
+    6 across, and the warning names them; the layout stays symmetric, the tread keeps
+    its contact elements, and 7 across resolve every region again without a warning."""
+    import warnings
+    from importlib import resources
+    from tire_core.tire import CoarseMeshWarning
+    path = resources.files("tire_core.data").joinpath("225_45R17_calibrated.toml")
+    d = load_definition(path)
+    with pytest.warns(CoarseMeshWarning, match=r"'bead_left', 'bead_right'.*n_across >= 7"):
+        tire = build_tire(d, n_around=16, n_across=6)
+    names = [d.regions[k].name for k in tire.region[::16]]
+    assert names == ["sidewall_left", "shoulder_left", "tread", "tread", "shoulder_right", "sidewall_right"]
+    y = tire.profile[:, 0]
+    assert np.abs(y + y[::-1]).max() < 1e-9
+    # equal arcs: their chords differ only by the curvature (the shoulder's arc is the
+    # most curved, and its chord the shortest)
+    seg = np.linalg.norm(np.diff(tire.profile, axis=0), axis=1)
+    assert seg.max() / seg.min() < 1.15
+    assert len(tire.contact_elements) == 16 * 4
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CoarseMeshWarning)
+        fine = build_tire(d, n_around=16, n_across=7)
+    assert sorted(set(fine.region.tolist())) == list(range(7))
+    with pytest.raises(ModelError, match="n_across = 1 must be >= 2"):
+        build_tire(d, n_around=16, n_across=1)

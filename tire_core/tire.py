@@ -338,8 +338,16 @@ def load_definition(path=None, size=None):
     return parse_definition(data, source, size)
 
 
-def _resample(points, seg_region, n_regions, n_across):
-    """Points along the spline through ``points`` with element counts per region by arc length."""
+def _resample(points, seg_region, n_regions, n_across, names=None):
+    """Points along the spline through ``points`` with element counts per region by arc
+    length, and the region of each element.
+
+    With at least one element per region, each region gets its share of ``n_across``
+    by arc length (at least one) and the region boundaries are nodes.  A mesh coarser
+    than that (fewer elements across than regions, a quick look at a many-layered
+    construction) is laid out evenly by arc length instead, each element taking the
+    region at its middle; the regions that then get no element are named in a
+    :class:`CoarseMeshWarning`."""
     from scipy.interpolate import CubicSpline
     d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
     spl = CubicSpline(d, points, bc_type="natural")
@@ -353,6 +361,19 @@ def _resample(points, seg_region, n_regions, n_across):
         ends.append(d[last])
     s_end = np.interp(ends, tt, arc)
     lengths = np.diff(s_end)
+    if n_across < n_regions:
+        s_nodes = np.linspace(s_end[0], s_end[-1], n_across + 1)
+        mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
+        elem_region = np.clip(np.searchsorted(s_end, mid, side="right") - 1, 0, n_regions - 1)
+        lost = sorted(set(range(n_regions)) - set(elem_region.tolist()))
+        if lost:
+            import warnings
+            named = ", ".join(repr(names[k]) if names else str(k) for k in lost)
+            warnings.warn(f"n_across = {n_across} is fewer elements across than the {n_regions} regions: the mesh "
+                          f"is laid out evenly and the regions {named} (of {np.round(lengths[lost] * 1e3, 1).tolist()} "
+                          f"mm) get no element, so their construction is left out; n_across >= {n_regions} "
+                          f"resolves every region", CoarseMeshWarning, stacklevel=3)
+        return spl(np.interp(s_nodes, arc, tt)), elem_region
     counts = np.maximum(1, np.round(n_across * lengths / lengths.sum()).astype(int))
     # the remainder goes to the longest region (the tread), so a symmetric profile stays symmetric
     counts[np.argmax(lengths)] += n_across - counts.sum()
@@ -364,6 +385,11 @@ def _resample(points, seg_region, n_regions, n_across):
         elem_region.extend([k] * counts[k])
     t_nodes = np.interp(s_nodes, arc, tt)
     return spl(t_nodes), np.array(elem_region)
+
+
+class CoarseMeshWarning(UserWarning):
+    """A mesh too coarse across the section to give every region of the tire definition
+    an element (:class:`Tire`)."""
 
 
 class Tire:
@@ -383,12 +409,13 @@ class Tire:
     def __init__(self, definition, n_around=TIRE_CORE_MESH.n_around, n_across=TIRE_CORE_MESH.n_across):
         if int(n_around) < 8:
             raise ModelError(f"n_around = {n_around!r} must be >= 8")
-        if int(n_across) < len(definition.regions):
-            raise ModelError(f"n_across = {n_across!r} must be at least the number of regions ({len(definition.regions)})")
+        if int(n_across) < 2:
+            raise ModelError(f"n_across = {n_across!r} must be >= 2 (elements across the section, bead to bead)")
         self.definition = definition
         self.n_around, self.n_across = int(n_around), int(n_across)
         prof, seg_region = definition.profile()
-        pts, elem_region = _resample(prof, seg_region, len(definition.regions), self.n_across)
+        pts, elem_region = _resample(prof, seg_region, len(definition.regions), self.n_across,
+                                     [r.name for r in definition.regions])
         y, r = pts[:, 0], pts[:, 1]
         th = 2 * np.pi * np.arange(self.n_around) / self.n_around
         m1, m2 = self.n_around, self.n_across + 1
