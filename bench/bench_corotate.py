@@ -27,7 +27,7 @@ for _v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_
 import numpy as np  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "tire_core" / "data"
-TIRES = {"paper": DATA / "225_45R17.toml", "calibrated": DATA / "225_45R17_calibrated.toml"}
+TIRES = {"paper": DATA / "225_45R17_paper.toml", "calibrated": DATA / "225_45R17.toml"}
 SPEED = 20 / 3.6
 LOAD = 4000.0
 H = 1e-3

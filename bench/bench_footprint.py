@@ -19,7 +19,7 @@ from tire_core.cli.rig import _changes
 from tire_core.rig import Rig, RigSettings, footprint
 from tire_core.settings import mesh_argument
 
-CALIBRATED = "tire_core/data/225_45R17_calibrated.toml"
+CALIBRATED = "tire_core/data/225_45R17.toml"
 
 
 def main(argv=None):

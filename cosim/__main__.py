@@ -5,6 +5,7 @@ Builds the FMU (dist/ShellTire.fmu) unless ``--fmu`` names one, runs the scenari
 the quarter vehicle's defaults, and writes CSV, PNG and a summary to ``--out``.
 """
 import argparse
+import os
 import sys
 
 from tire_core.settings import mesh_argument
@@ -52,6 +53,13 @@ def check(ap, a):
         ap.error(f"argument --vtk/--animate: {exc}")
     if a.duration is not None and a.duration < a.step:
         ap.error(f"argument --duration: {a.duration:g} s is shorter than one communication step (--step {a.step:g} s)")
+    if a.tire is not None:
+        from tire_core import ModelError
+        from tire_core.tire import load_definition
+        try:
+            load_definition(a.tire)
+        except ModelError as exc:
+            ap.error(f"argument --tire: {exc}")
 
 
 def sweep_main(argv):
@@ -125,6 +133,9 @@ def main(argv=None):
     ap.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
     ap.add_argument("--iterate", action="store_true", help="iterate each step to a converged interface force")
     ap.add_argument("--fmu", default=None, help="use this FMU instead of building dist/ShellTire.fmu")
+    ap.add_argument("--tire", default=None,
+                    help="tire definition TOML, or the name of a bundled tire: calibrated (the default, fitted to "
+                         "real tires), paper (the paper's Table 1 tire), layered")
     ap.add_argument("--height", type=number(float("-inf"), unit="m"), default=None,
                     help="cleat height [m] (0.010) or drop height of the tread above the road [m] (0.02)")
     ap.add_argument("--duration", type=number(unit="s"), default=None, help="drop: simulated time [s] (0.6)")
@@ -144,7 +155,9 @@ def main(argv=None):
     a = ap.parse_args(argv)
     check(ap, a)      # every argument is checked before the FMU is built or a run starts
     common = dict(out=a.out, mesh=a.mesh, step=a.step, coupling=a.coupling, iterate=a.iterate, fmu=a.fmu,
-                  progress=not a.no_progress, vtk=a.vtk or None, animate=a.animate or None)
+                  progress=not a.no_progress, vtk=a.vtk or None, animate=a.animate or None,
+                  tire_parameters=None if a.tire is None else {"tire.definition": os.path.abspath(a.tire)
+                                                               if os.path.exists(a.tire) else a.tire})
     try:
         common["fmu"] = sc.ensure_fmu(a.fmu)
         runs = []

@@ -20,6 +20,7 @@ line: ``python -m cosim cleat`` (see ``python -m cosim --help``).
 """
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -330,7 +331,11 @@ def summarize(name, rec, master, vehicle, t_init, speed=None, params=None, passa
     mesh = f"{params.get('mesh.n_around', DEFAULT_MESH[0])} x {params.get('mesh.n_across', DEFAULT_MESH[1])}"
     title = (f"{name}: mesh {mesh}" + (f", {speed * 3.6:g} km/h" if speed else "") +
              f", communication step {master.H * 1e3:g} ms, FMU step {dt * 1e3:g} ms")
-    s = {"title": title, "simulated [s]": sim, "communication step [s]": master.H, "coupling": master.coupling,
+    tire = params.get("tire.definition") or "calibrated"
+    tire = os.path.basename(tire) if os.path.sep in tire else tire
+    if tire != "calibrated":
+        title += f", tire {tire}"
+    s = {"title": title, "tire": tire, "simulated [s]": sim, "communication step [s]": master.H, "coupling": master.coupling,
          "iterate": master.iterate, "weight (m_s + m_u) g [N]": vehicle.weight,
          "output sampling": (f"every communication step ({master.H * 1e3:g} ms); the FMU integrates it in {sub} "
                              f"substep(s) of {master.H / sub * 1e3:.3g} ms, which FMI 2.0 co-simulation does not "

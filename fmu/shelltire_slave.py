@@ -248,7 +248,8 @@ class ShellTire(Fmi2Slave):
         load = self.par["init.vertical_load"]
         with _CompileClock() as clock:
             self.par.update(self._tire_parameters())    # (so the parameters read back what the tire runs with)
-            self.element = build_element(self.par, self._bundled_definition())
+            self.element = build_element({**self.par, "tire.definition": self._definition() or ""},
+                                         self._bundled_definition())
             m = self.element.model
             self._stage(f"mesh {self.par['mesh.n_around']} x {self.par['mesh.n_across']} built ({m.n_elements} "
                         f"elements, {m.n_dof} unknowns)", t0, clock)
@@ -282,7 +283,7 @@ class ShellTire(Fmi2Slave):
         for those the importer did not set (:func:`tire_core.settings.fmu_parameters_over`)."""
         from tire_core.settings import fmu_parameters_over
         from tire_core.tire import load_definition
-        own = load_definition(self.par["tire.definition"] or self._bundled_definition()).settings
+        own = load_definition(self._definition()).settings
         return fmu_parameters_over(own, self.par, self._given)
 
     def _bundled_definition(self):
@@ -293,8 +294,22 @@ class ShellTire(Fmi2Slave):
         while this instance's folder lives as long as the instance.  None (the imported
         package's copy) outside an FMU."""
         from tire_core.tire import DEFAULT_TIRE
-        path = Path(self.resources or "") / "tire_core" / "data" / DEFAULT_TIRE
+        return self._own_copy(DEFAULT_TIRE)
+
+    def _own_copy(self, name):
+        """This instance's own copy of the bundled file ``name`` (None outside an FMU)."""
+        path = Path(self.resources or "") / "tire_core" / "data" / name
         return str(path) if self.resources and path.is_file() else None
+
+    def _definition(self):
+        """The tire definition to build: ``tire.definition`` (a path, or the name of a
+        bundled tire, read from this instance's own copy), else the bundled default."""
+        from tire_core.tire import bundled_name
+        given = self.par["tire.definition"]
+        if not given:
+            return self._bundled_definition()
+        name = bundled_name(given)
+        return (self._own_copy(name) or given) if name is not None else given
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)

@@ -10,7 +10,7 @@ from tire_core.cli import demo, press
 
 def test_press_cli_writes_curves_patches_and_vtk(tmp_path):
     out = tmp_path / "press"
-    assert press.main(["--around", "32", "--across", "8", "--steps", "3", "--out", str(out)]) == 0
+    assert press.main(["--tire", "paper", "--around", "32", "--across", "8", "--steps", "3", "--out", str(out)]) == 0
     for f in ("force_deflection.csv", "force_deflection.png", "patch.png", "patch_0bar.csv", "patch_2bar.csv",
               "tire_flat_35mm.vtu", "tire_cleat_35mm.vtu"):
         assert (out / f).stat().st_size > 0, f

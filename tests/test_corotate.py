@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 from tire_core.dynamics import SMALLEST_TURN, _fit_turn, _node_turns, _turned
 from tire_core.interface import build_element
 
-CALIBRATED = str(Path(__file__).resolve().parents[1] / "tire_core" / "data" / "225_45R17_calibrated.toml")
+CALIBRATED = str(Path(__file__).resolve().parents[1] / "tire_core" / "data" / "225_45R17.toml")
 
 
 def test_the_fitted_turn_is_the_rotation_that_carried_the_points():

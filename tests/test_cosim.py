@@ -16,7 +16,11 @@ from cosim.tires import DirectTire, FmuTire  # noqa: E402
 from cosim.vehicle import OM, QuarterCar, TH, VS, VU, VX, ZS, ZU  # noqa: E402
 
 MESH = (24, 6)
-CLEAT = dict(approach=0.12, beyond=0.12, mesh=MESH, progress=False)
+#: the coupling's tests run on the paper's tire: on 24 x 6 the calibrated default loses
+#: its bead regions (6 elements across its 7 regions, tire_core.tire.CoarseMeshWarning)
+#: and is not itself; the coupling's properties do not depend on the tire
+PAPER = {"tire.definition": "paper"}
+CLEAT = dict(approach=0.12, beyond=0.12, mesh=MESH, progress=False, tire_parameters=PAPER)
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +99,8 @@ def test_drop_test_settles_to_the_weight(fmu_file):
     (250 N/mm tire, both masses arriving at sqrt(2 g h) = 0.31 m/s) settles to 1 % of the
     weight 0.60 s after the release."""
     car = QuarterCar(damper=7.5e3, speed=0.0)
-    r = sc.drop(height=0.005, duration=0.75, vehicle=car, mesh=MESH, fmu=fmu_file, progress=False)
+    r = sc.drop(height=0.005, duration=0.75, vehicle=car, mesh=MESH, fmu=fmu_file, progress=False,
+                tire_parameters=PAPER)
     t, Fz = r.record.array("t [s]"), r.record.array("Fz [N]")
     assert Fz[0] == 0.0                      # in the air at the start
     assert Fz.max() > 1.1 * car.weight       # the landing overshoots
@@ -123,14 +128,14 @@ def test_a_discarded_step_is_retried_in_halves(fmu_file):
     Newton iterations discards some steps at the cleat; the master halves them and the
     run completes.  Without halving the same run stops and names the step."""
     params = {"solver.dt": 1e-3, "solver.max_iterations": 6, "solver.max_halvings": 0, "solver.rtol": 1e-6}
-    r = sc.cleat(20.0, fmu=fmu_file, step=1e-3, tire_parameters=params, **CLEAT)
+    r = sc.cleat(20.0, fmu=fmu_file, step=1e-3, **dict(CLEAT, tire_parameters={**PAPER, **params}))
     print(f"discarded steps: {r.summary['discarded steps']} of {r.summary['steps']}")
     assert r.summary["discarded steps"] > 0
     t = r.record.array("t [s]")
     assert t[-1] == pytest.approx(round(0.24 / (20 / 3.6) / 1e-3) * 1e-3, abs=1e-12)
     h = r.record.array("step [s]")
     assert h.min() < 1e-3 and np.isclose(np.sum(h[1:]), t[-1] - t[0])
-    tire = FmuTire(fmu_file, sc._tire_parameters(MESH, {"road.type": "cleat", "road.x": 0.12}, params))
+    tire = FmuTire(fmu_file, sc._tire_parameters(MESH, {"road.type": "cleat", "road.x": 0.12}, {**PAPER, **params}))
     m = Master(QuarterCar(), tire, step=1e-3, max_halvings=0)
     m.initialize()
     with pytest.raises(CosimError, match=r"discarded the step at t = "):
@@ -201,8 +206,20 @@ def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):
     # (and the plot) say so
     assert "Fx is not converged on 24 x 6" in s["Fx caveat"]
     assert "peak Fz" in capsys.readouterr().out
+    assert s["tire"] == "calibrated"                     # the default
     with pytest.raises(SystemExit):
         main(["drop", "--mesh", "3x1", "--fmu", str(fmu_file)])
+    # --tire takes a bundled tire's name or a file, checked before the FMU is built
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["drop", "--tire", "nosuch.toml", "--fmu", str(fmu_file)])
+    err = capsys.readouterr().err
+    assert "argument --tire: cannot read tire definition 'nosuch.toml'" in err
+    rc = main(["sine", "--tire", "paper", "--speed", "20", "--distance", "0.01", "--mesh", "24x6", "--fmu",
+               str(fmu_file), "--out", str(tmp_path / "paper"), "--no-progress"])
+    assert rc == 0
+    s = json.loads((tmp_path / "paper" / "sine_20kmh_summary.json").read_text())
+    assert s["tire"] == "paper" and "tire paper" in s["title"]
 
 
 def test_the_fx_caveat_names_a_coarse_setting_and_not_a_converged_one():

@@ -29,7 +29,7 @@ def test_mass_matrix_carries_the_mass_and_rotary_inertia():
 def free_flight():
     """A coarse tire thrown with spin and translation plus random velocities (so that it
     deforms), no road, no pressure, 1000 steps of 0.1 ms."""
-    tire = build_tire(n_around=24, n_across=6)
+    tire = build_tire("paper", n_around=24, n_across=6)
     integ = MidpointIntegrator(tire.model, rtol=1e-11)
     st = DynamicState.rigid(tire.model, [3.0, 0.5, -1.0], [0.5, 30.0, 2.0])
     st.V += 0.5 * np.random.default_rng(0).normal(size=st.V.shape)
@@ -99,7 +99,7 @@ def test_free_flight_with_inflation_pressure_conserves_energy_and_momenta():
     both momenta stay constant over 1000 steps.  The pressure force of each step is the
     discrete gradient of ``Pressure.force_step``."""
     from tire_core.pressure import Pressure
-    tire = build_tire(n_around=24, n_across=6)
+    tire = build_tire("paper", n_around=24, n_across=6)
     pressure = Pressure(tire.model, 2.0e5, closure=tire.rim_band())
     loads = Loads(tire.model).add(pressure)
     integ = MidpointIntegrator(tire.model, loads=loads, rtol=1e-11)
@@ -126,7 +126,7 @@ def test_midpoint_force_alone_would_not_conserve_the_pressure_energy():
     """Without the correction of force_step the energy error is visible: the test above
     can fail."""
     from tire_core.pressure import Pressure
-    tire = build_tire(n_around=24, n_across=6)
+    tire = build_tire("paper", n_around=24, n_across=6)
     pressure = Pressure(tire.model, 2.0e5, closure=tire.rim_band())
     loads = Loads(tire.model).add(_MidpointOnly(pressure))
     integ = MidpointIntegrator(tire.model, loads=loads, rtol=1e-11)

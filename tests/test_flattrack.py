@@ -26,7 +26,7 @@ LOAD = 4500.0
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("flat_track")
-    rc = main(["flat-track", "--mesh", MESH, "--dt", str(DT), "--loads", str(LOAD), "--kappas=-0.01,0,0.01",
+    rc = main(["flat-track", "--tire", "paper", "--mesh", MESH, "--dt", str(DT), "--loads", str(LOAD), "--kappas=-0.01,0,0.01",
                "--alphas=-3,-1,1,3", "--gammas=-2,2", "--distance", "1.2", "--max-distance", "2.4", "--out", str(out)])
     assert rc == 0
     doc = json.loads((out / "rig.json").read_text())
@@ -60,7 +60,7 @@ Mz, 2 % plus the force tolerance at a 20 mm lever),
 def test_a_point_too_short_to_settle_says_so():
     """The check is made, not assumed: 0.1 m at 3 deg (a third of the relaxation length)
     is still rising, and the point says it has not settled."""
-    rig = Rig(None, (24, 6), settings=RigSettings(dt=DT))
+    rig = Rig("paper", (24, 6), settings=RigSettings(dt=DT))
     p = FT.point(rig, LOAD, alpha=np.radians(3.0), distance=0.1, max_distance=0.1, window=0.04)
     assert not p.settled and p.drift[1] > p.allowed[1]
 
@@ -106,7 +106,7 @@ def test_characteristic_numbers_are_lateral_steady_points(sweep):
     stiffness negative, Kx > 0."""
     _, res, _ = sweep
     p1 = next(p for p in _points(res, kappa=0.0, **{"gamma [deg]": 0.0}) if p["alpha [deg]"] == 1.0)
-    rig = Rig(None, (24, 6), settings=RigSettings(dt=DT))
+    rig = Rig("paper", (24, 6), settings=RigSettings(dt=DT))
     s0 = FT._free_slip(rig, FT.FLAT_PRESSURE, LOAD, FT.FLAT_SPEED)
     s = RollingSetup(rig.tire, p1["deflection [m]"], FT.FLAT_SPEED, s0, settings=rig.config.settings(FT.FLAT_PRESSURE),
                      slip_angle=np.radians(1.0))

@@ -18,7 +18,7 @@ from tire_core.force_element import TireForceElement  # noqa: E402
 from tire_core.settings import COSIM_SETTINGS  # noqa: E402
 from tire_core.tire import build_tire  # noqa: E402
 
-MESH = {"mesh.n_around": 32, "mesh.n_across": 8}
+MESH = {"mesh.n_around": 32, "mesh.n_across": 8, "tire.definition": "paper"}
 DEFLECTION = 0.02
 SPEED = 2.0
 
@@ -38,7 +38,7 @@ CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
 
 @pytest.fixture(scope="module")
 def tire():
-    return build_tire(n_around=MESH["mesh.n_around"], n_across=MESH["mesh.n_across"])
+    return build_tire("paper", n_around=MESH["mesh.n_around"], n_across=MESH["mesh.n_across"])
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ DEFLECTION = 0.02
 
 @pytest.fixture(scope="module")
 def tire():
-    return build_tire(n_around=32, n_across=8)
+    return build_tire("paper", n_around=32, n_across=8)
 
 
 @pytest.fixture(scope="module")

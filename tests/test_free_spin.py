@@ -26,7 +26,7 @@ TORQUE = 200.0
 
 @pytest.fixture(scope="module")
 def tire():
-    return build_tire(n_around=32, n_across=8)
+    return build_tire("paper", n_around=32, n_across=8)
 
 
 def _free_run(tire, t_end, slip=0.0, **kw):

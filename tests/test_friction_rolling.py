@@ -162,7 +162,7 @@ def test_a_state_without_the_tread_deflections_of_the_loads_is_refused():
 
 @pytest.fixture(scope="module")
 def tire():
-    return build_tire(n_around=32, n_across=8)
+    return build_tire("paper", n_around=32, n_across=8)
 
 
 def _means(tire, slip):

@@ -25,7 +25,7 @@ def _spec(values=None, start=START, targets=None, **ident):
     """A targets-file dict: the tread's E1 and the sidewalls' thickness against the radius
     growth and Fz at 15 mm (2.5 bar) on 24 x 6."""
     values = values or {"growth": 3.0, "Fz15": 3500.0}
-    spec = {"identify": dict({"mesh": MESH}, **ident),
+    spec = {"identify": dict({"mesh": MESH, "tire": "paper"}, **ident),
             "parameters": {"materials.tread.E1": {"bounds": [1.0e8, 2.0e9], "initial": start["materials.tread.E1"]},
                            "regions.sidewall_*.thickness": {"bounds": [0.004, 0.016],
                                                             "initial": start["regions.sidewall_*.thickness"]}},
@@ -165,7 +165,7 @@ def test_the_toml_writer_reads_back_the_layered_definition():
 
 def test_the_command_line_writes_the_fitted_tire_and_the_report(tmp_path):
     from tire_core.cli.identify import main
-    (tmp_path / "tire.toml").write_text(resources.files("tire_core.data").joinpath("225_45R17.toml").read_text())
+    (tmp_path / "tire.toml").write_text(resources.files("tire_core.data").joinpath("225_45R17_paper.toml").read_text())
     (tmp_path / "t.toml").write_text("""
 [identify]
 tire = "tire.toml"            # relative to this file
@@ -210,7 +210,7 @@ fit = false
 
 def test_python_m_tire_core_identify_names_a_bad_file(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text('[identify]\nmesh = [24, 6]\n[parameters."materials.tread.E1"]\nbounds = [1e8, 2e9]\n'
+    bad.write_text('[identify]\ntire = "paper"\nmesh = [24, 6]\n[parameters."materials.tread.E1"]\nbounds = [1e8, 2e9]\n'
                    '[[targets]]\nmeasure = "radius_growth"\nvalue = 2.0\nunit = "mm per bar"\n')
     out = subprocess.run([sys.executable, "-m", "tire_core.identify", str(bad)], capture_output=True, text=True,
                          timeout=120)

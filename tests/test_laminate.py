@@ -309,7 +309,7 @@ def test_layered_example_tire_builds_with_coupled_sections():
 def test_bundled_smeared_tire_has_no_coupling_blocks():
     """The bundled Table 1 tire stays smeared: Dw has exact zeros off the diagonal blocks."""
     from tire_core.tire import build_tire
-    m = build_tire(n_around=16, n_across=6).model
+    m = build_tire("paper", n_around=16, n_across=6).model
     assert not m.coupled
     assert not np.any(m.Dw[:, :, 0:3, 3:8]) and not np.any(m.Dw[:, :, 3:6, 0:3]) and not np.any(m.Dw[:, :, 6:8, 0:6])
 

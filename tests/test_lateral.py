@@ -34,7 +34,7 @@ MU = ROLLING_SETTINGS.contact.friction.coefficient
 
 @pytest.fixture(scope="module")
 def tire():
-    return build_tire(n_around=32, n_across=8)
+    return build_tire("paper", n_around=32, n_across=8)
 
 
 @pytest.fixture(scope="module")
@@ -137,7 +137,7 @@ def test_large_slip_angle_slides_at_the_coulomb_force(tire, slip0):
 def _stiff_definition(tmp_path, factor):
     """The bundled definition with every modulus scaled by ``factor``."""
     import tire_core.data
-    text = (Path(tire_core.data.__file__).parent / "225_45R17.toml").read_text()
+    text = (Path(tire_core.data.__file__).parent / "225_45R17_paper.toml").read_text()
     out = re.sub(r"^(\s*[EG]\d{1,2}\s*=\s*)([0-9.eE+-]+)",
                  lambda m: f"{m.group(1)}{float(m.group(2)) * factor:.6g}", text, flags=re.M)
     path = tmp_path / "stiff.toml"
@@ -188,7 +188,7 @@ def test_step_jacobian_with_yaw_and_camber_matches_central_differences():
     projector, contact, brush friction), columns of every node near the ground, against
     central differences of the step residual, with the bead nodes on the yawed, cambered,
     spinning rim."""
-    tire = build_tire(n_around=24, n_across=6)
+    tire = build_tire("paper", n_around=24, n_across=6)
     s = RollingSetup(tire, DEFLECTION, SPEED, -0.02, slip_angle=np.radians(3.0), camber=np.radians(2.0))
     run(s, 8 * DT, dt=DT)
     integ, st = s.integrator, s.state
@@ -245,6 +245,7 @@ def test_the_fmu_gives_the_lateral_force_of_the_rolling_setup(cornering, unzipdi
     fmu.instantiate(loggingOn=False)
     fmu.setupExperiment(startTime=0.0)
     fmu.setInteger([vr["mesh.n_around"], vr["mesh.n_across"]], [32, 8])
+    fmu.setString([vr["tire.definition"]], ["paper"])          # RollingSetup's tire
     z = -s.ground - DEFLECTION
     q0 = s.quaternion0
     w = s.omega * s.axle

@@ -19,7 +19,7 @@ needs_pardiso = pytest.mark.skipif(not pardiso_available(), reason="Intel MKL (P
 
 @pytest.fixture(scope="module")
 def setup():
-    return RollingSetup(build_tire(n_around=24, n_across=6), 0.02, speed=5.0, slip=-0.02)
+    return RollingSetup(build_tire("paper", n_around=24, n_across=6), 0.02, speed=5.0, slip=-0.02)
 
 
 @pytest.fixture(scope="module")

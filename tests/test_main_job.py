@@ -66,6 +66,7 @@ def test_two_builds_at_the_same_time_do_not_collide(tmp_path):
 # -- point 1: stage lines, the bar after the first step --------------------------------------
 def test_stages_are_printed_with_times_and_the_bar_starts_after_the_first_step(capsys):
     r = sc.cleat(20.0, mesh=MESH, approach=0.1, beyond=0.01, progress=True)
+    assert r.summary["tire"] == "calibrated" and "tire" not in r.summary["title"]     # the default
     out, err = capsys.readouterr()
     lines = out.splitlines()
     for text in ("tire: first initialization, in the air", "FMU: mesh 24 x 6 built", "FMU: inflated to",
@@ -112,8 +113,11 @@ def test_settled_waits_for_a_decaying_transient_and_accepts_a_steady_ripple():
 
 @pytest.fixture(scope="module")
 def cleat_run(tmp_path_factory):
-    """The cleat at 20 km/h to the settled end, directly (no FMU), 24 x 6."""
-    return sc.cleat(20.0, mesh=MESH, direct=True, progress=False, out=tmp_path_factory.mktemp("cleat"))
+    """The cleat at 20 km/h to the settled end, directly (no FMU), 24 x 6, on the paper's
+    tire (on 24 x 6 the calibrated default loses its bead regions, and its response
+    after the cleat still decays, by 5 % per 0.05 s, at the 0.5 s cap)."""
+    return sc.cleat(20.0, mesh=MESH, direct=True, progress=False, out=tmp_path_factory.mktemp("cleat"),
+                    tire_parameters={"tire.definition": "paper"})
 
 
 def test_the_cleat_run_ends_settled_and_reports_the_settled_force(cleat_run):
@@ -130,6 +134,7 @@ def test_the_cleat_run_ends_settled_and_reports_the_settled_force(cleat_run):
 def test_plot_title_and_sampling_note(cleat_run):
     s = cleat_run.summary
     assert "mesh 24 x 6" in s["title"] and "20 km/h" in s["title"] and "communication step 1 ms" in s["title"]
+    assert "tire paper" in s["title"] and s["tire"] == "paper"
     assert "substep" in s["output sampling"] and "does not output" in s["output sampling"]
     png = [f for f in cleat_run.files if str(f).endswith(".png")][0]
     assert png.stat().st_size > 10_000

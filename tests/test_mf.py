@@ -173,7 +173,7 @@ LOADS = (3500.0, 5000.0)
 def fitted(tmp_path_factory):
     from tire_core.cli.rig import main
     out = tmp_path_factory.mktemp("mf")
-    rc = main(["mf-fit", "--mesh", "24x6", "--dt", "4e-4", "--loads", ",".join(f"{f:g}" for f in LOADS),
+    rc = main(["mf-fit", "--tire", "paper", "--mesh", "24x6", "--dt", "4e-4", "--loads", ",".join(f"{f:g}" for f in LOADS),
                "--kappas=-0.05,-0.02,0,0.02,0.05", "--alphas=-4,-2.5,-1,1,2.5,4", "--gammas=-3,3",
                "--distance", "1.2", "--max-distance", "2.4", "--fnomin", "4000", "--no-plots", "--out", str(out)])
     assert rc == 0

@@ -51,7 +51,7 @@ def test_free_strip_has_six_rigid_body_modes_then_free_free_bending():
 @pytest.fixture(scope="module")
 def tire_modes():
     from tire_core.rig import Rig, modes
-    rig = Rig(None, (24, 6))
+    rig = Rig("paper", (24, 6))
     return modes(rig, pressure=2.5e5, n_modes=16), modes(rig, pressure=1.5e5, n_modes=8)
 
 

@@ -105,7 +105,7 @@ G = 9.80665
 @pytest.fixture(scope="module")
 def small_tire():
     from tire_core.tire import build_tire
-    return build_tire(n_around=32, n_across=8)
+    return build_tire("paper", n_around=32, n_across=8)
 
 
 def test_a_tire_on_a_falling_rim_falls_at_g_and_weighs_nothing(small_tire):

@@ -12,12 +12,12 @@ from tire_core.tire import build_tire
 
 @pytest.fixture(scope="module")
 def coarse():
-    return Rig(None, (24, 6))
+    return Rig("paper", (24, 6))
 
 
 @pytest.fixture(scope="module")
 def medium():
-    return Rig(None, (32, 8))
+    return Rig("paper", (32, 8))
 
 
 def _belt_estimate(defn, radius0, p):
@@ -72,7 +72,7 @@ def _tight(**changes):
     from tire_core.rig import RigSettings
     from tire_core.rolling import ROLLING_SETTINGS
     base = ROLLING_SETTINGS.with_(**{"solver.rtol": 1e-5, **changes})
-    return Rig(None, (32, 8), settings=RigSettings(base=base))
+    return Rig("paper", (32, 8), settings=RigSettings(base=base))
 
 
 def test_power_balance_of_free_rolling_closes():
@@ -150,7 +150,7 @@ def test_cli_writes_json_and_csv_for_a_users_tire(tmp_path):
     from tire_core.cli.rig import main
     # a user's definition: the bundled one with a belt twice as stiff (E1 of the tread)
     from importlib import resources
-    text = resources.files("tire_core.data").joinpath("225_45R17.toml").read_text()
+    text = resources.files("tire_core.data").joinpath("225_45R17_paper.toml").read_text()
     text = text.replace("E1 = 150e6", "E1 = 300e6", 1)
     user = tmp_path / "stiff_belt.toml"
     user.write_text(text)
@@ -177,7 +177,7 @@ def test_cli_writes_json_and_csv_for_a_users_tire(tmp_path):
 def test_cli_runs_the_viscoelastic_law_and_records_it(tmp_path):
     from tire_core.cli.rig import main, parser
     out = tmp_path / "rig"
-    rc = main(["--mesh", "24x6", "--only", "radius", "--radius-pressures", "0,2.5e5", "--settings",
+    rc = main(["--tire", "paper", "--mesh", "24x6", "--only", "radius", "--radius-pressures", "0,2.5e5", "--settings",
                "damping=0,viscoelastic.band_low=2", "--loss-factor", "0.15", "--no-plots", "--out", str(out)])
     assert rc == 0
     doc = json.loads((out / "rig.json").read_text())
@@ -215,7 +215,7 @@ def test_footprint_length_of_a_rigid_cylinder_is_its_chord(n_around):
     # centre line, a circle of the centre line's radius R cut by a chord of length
     # 2 sqrt(2 R d - d^2) (closed form), wherever the nodes fall
     from tire_core.rig.static_tests import measure_footprint
-    tire = build_tire(None, None, n_around, 6)
+    tire = build_tire("paper", None, n_around, 6)
     step = 2 * np.pi / n_around
     for phase in (0.0, 0.3, 0.7):
         X, D = _turned(tire, phase * step)
@@ -241,7 +241,7 @@ def test_footprint_length_of_a_pressed_membrane_is_its_flat_with_the_arcs_cut(n_
     # delta^2) (closed form).  The measured length follows a smoothly as the flat's
     # edges pass between the nodes.
     from tire_core.rig.static_tests import measure_footprint
-    tire = build_tire(None, None, n_around, 6)
+    tire = build_tire("paper", None, n_around, 6)
     X0, D0 = tire.model.X0, tire.model.D0
     h = 0.5 * tire.model.thickness_at_nodes()[:, None]
     chi0 = tire.outer_surface(X0, D0)

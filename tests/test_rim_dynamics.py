@@ -36,7 +36,7 @@ def test_quaternion_conventions_match_scipy():
 
 
 def test_rim_pose_is_extrapolated_with_constant_velocities():
-    tire = build_tire(n_around=16, n_across=6)
+    tire = build_tire("paper", n_around=16, n_across=6)
     rim = RimMotion(tire)
     q0 = quat_from_rotvec([0.1, 0.2, -0.3])
     rim.set(1.0, [0.5, 0.0, 0.3], q0, [10.0, 0.0, -1.0], [0.0, 30.0, 0.0])
@@ -60,7 +60,7 @@ def test_spinning_rim_balances_the_tire_momenta():
     about the axis, but no net force (symmetry), and the angular impulse the rim gives
     equals the change of the tire's angular momentum (the discrete balance of the
     midpoint rule)."""
-    tire = build_tire(n_around=24, n_across=6)
+    tire = build_tire("paper", n_around=24, n_across=6)
     rim = RimMotion(tire)
     om = np.array([0.0, 60.0, 0.0])
     rim.set(0.0, [0.0, 0.0, 0.0], [1, 0, 0, 0], [0.0, 0.0, 0.0], om)
@@ -92,7 +92,7 @@ def test_impulse_of_the_rim_force_balances_momentum_and_contact():
     """Rim lowered at 0.5 m/s onto flat ground from just above it, pressure on: the
     impulse of the force of the rim on the tire plus the contact impulse equals the
     change of the tire's momentum (discrete balance of the midpoint rule)."""
-    tire = build_tire(n_around=32, n_across=8)
+    tire = build_tire("paper", n_around=32, n_across=8)
     m = tire.model
     inf = inflate(tire, 2.0e5)
     low = lowest_point(tire, inf.state)
@@ -156,7 +156,7 @@ def test_rim_moment_of_a_spin_up_in_the_air_is_the_tire_inertia_torque():
     velocities ring and the moment came out with the wrong sign."""
     from tire_core.force_element import TireForceElement
     from tire_core.mass import MassMatrix
-    tire = build_tire(n_around=24, n_across=6)
+    tire = build_tire("paper", n_around=24, n_across=6)
     fe = TireForceElement(tire, Settings().with_(gravity=0.0)).initialize([0.0, 0.0, 2.0])
     st = fe.state
     mm = MassMatrix(tire.model)

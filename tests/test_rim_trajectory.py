@@ -13,7 +13,7 @@ from tire_core.tire import build_tire
 
 @pytest.fixture(scope="module")
 def tire():
-    return build_tire(n_around=32, n_across=8)
+    return build_tire("paper", n_around=32, n_across=8)
 
 
 def _omega_fd(rim, t, e=1e-7):
@@ -126,7 +126,7 @@ def _vertical_sine(tire, H, T=0.1):
 
 @pytest.fixture(scope="module")
 def coarse_tire():
-    return build_tire(n_around=24, n_across=6)
+    return build_tire("paper", n_around=24, n_across=6)
 
 
 def test_a_zero_order_hold_master_at_1_ms_agrees_with_one_at_a_tenth_of_that(coarse_tire):

@@ -178,7 +178,7 @@ def test_a_chattering_contact_stops_the_path_instead_of_creeping_for_ever():
     from tire_core.force_element import TireForceElement
     from tire_core.road import Sine
     from tire_core.tire import build_tire
-    tire = build_tire(n_around=16, n_across=5)
+    tire = build_tire("paper", n_around=16, n_across=5)
     R0 = TireForceElement(tire, road=Sine(0.01, 1.0)).initialize([0.0, 0.0, 2.0]).unloaded_radius
     fe = TireForceElement(tire, road=Sine(0.01, 1.0))    # 4 contact points per edge, the default
     with pytest.raises(ConvergenceError, match=r"stalled at load factor 0\.\d+: increments below"):

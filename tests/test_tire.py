@@ -20,6 +20,12 @@ def tire():
     return build_tire()
 
 
+@pytest.fixture(scope="module")
+def paper_tire():
+    """The paper's Table 1 tire (bundled as "paper"), for the paper's own figures."""
+    return build_tire("paper")
+
+
 def test_size_string_gives_the_nominal_dimensions():
     s = TireSize.parse("225/45 R17")
     assert np.isclose(s.width, 0.225) and np.isclose(s.section_height, 0.10125)
@@ -79,7 +85,7 @@ def test_malformed_definition_is_refused_naming_the_key(edit, key):
     import copy
     import tomllib
     from importlib import resources
-    data = tomllib.loads(resources.files("tire_core.data").joinpath("225_45R17.toml").read_text())
+    data = tomllib.loads(resources.files("tire_core.data").joinpath("225_45R17_paper.toml").read_text())
     data = copy.deepcopy(data)
     edit(data)
     with pytest.raises(ModelError, match=key):
@@ -113,10 +119,12 @@ def test_inflated_tire_clear_of_the_road_puts_no_net_load_on_the_rim(tire, infla
     # but each bead ring carries a large axial pull: the test is not trivially zero
     left = tire.bead[: tire.n_around]
     assert abs(s.reactions[left, 1].sum()) > 1e-2 * scale
-    # inflation grows the tire: a few mm in radius
+    # inflation grows the tire, by a fraction of a millimetre to a few: the steel belt of
+    # the calibrated default holds it to 0.9 mm at 2.5 bar (issue 16's target: at most
+    # 3 mm/bar, 7.5 mm here; real tires about 2 mm/bar, ../shared/data/real_tires.md)
     r0 = np.hypot(tire.model.X0[:, 0], tire.model.X0[:, 2]).max()
     r1 = np.hypot(s.X[:, 0], s.X[:, 2]).max()
-    assert 0.002 < r1 - r0 < 0.02
+    assert 0.0002 < r1 - r0 < 0.0075
 
 
 @pytest.fixture(scope="module")
@@ -165,9 +173,10 @@ def _patch_centre_in_contact(tire, res):
     return on[centre].mean(), on.sum()
 
 
-def test_uninflated_tire_lifts_off_in_the_middle_of_the_patch(tire):
-    """Paper Fig. 2: at 35 mm, 0 bar gives a ring of contact around an empty centre (the
-    tread buckles), 2 bar a full patch."""
+def test_uninflated_tire_lifts_off_in_the_middle_of_the_patch(paper_tire):
+    """Paper Fig. 2, on the paper's tire: at 35 mm, 0 bar gives a ring of contact around
+    an empty centre (the tread buckles), 2 bar a full patch."""
+    tire = paper_tire
     r0 = press(tire, 0.0, "flat", 0.035, steps=7, keep_states=True)
     r2 = press(tire, 2.0e5, "flat", 0.035, steps=7, keep_states=True)
     assert r0.converged and r2.converged
@@ -181,7 +190,7 @@ def test_uninflated_tire_lifts_off_in_the_middle_of_the_patch(tire):
 
 def test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat():
     """The 10 x 20 mm cleat placed between two node columns of a coarse mesh (64 x 16,
-    31 mm elements around): with contact at the nodes only (the paper's rule) the tire
+    31 mm elements around; the paper's tire): with contact at the nodes only (the paper's rule) the tire
     does not feel the cleat until the tread reaches the ground; with 4 x 4 points per
     element the curve comes within 10 % of the curve on the mesh refined by two in each
     direction (128 x 32).  Fz compared at 5, 10, ..., 35 mm."""
@@ -193,7 +202,7 @@ def test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat():
 
     def curve(na, nc, pts):
         if (na, nc) not in inflated:
-            t = build_tire(n_around=na, n_across=nc)
+            t = build_tire("paper", n_around=na, n_across=nc)
             inflated[na, nc] = t, inflate(t, 2.5e5)
         t, inf = inflated[na, nc]
         low = lowest_point(t, inf.state)
@@ -213,7 +222,7 @@ def test_in_element_contact_points_let_a_coarse_mesh_feel_the_cleat():
 
 
 def test_the_calibrated_layered_tire_builds_weighs_and_holds_its_belt():
-    """tire_core/data/225_45R17_calibrated.toml (issue 16, candidate F3; bench/calibration_log.md):
+    """tire_core/data/225_45R17.toml, the default (issue 16, candidate F3; bench/calibration_log.md):
     it loads and builds; its mass lies between the 7.7 kg of the MF-Swift belt (rigid
     ring) of the smaller 205/60 R15 (real_tires.md) and 10.5 kg; and its steel belt
     holds the radius growth within issue 16's 3 mm/bar target (the bundled
@@ -222,7 +231,7 @@ def test_the_calibrated_layered_tire_builds_weighs_and_holds_its_belt():
     from tire_core.mass import MassMatrix
     from tire_core.rig import Rig, radius
     from tire_core.tire import build_tire, load_definition
-    path = resources.files("tire_core.data").joinpath("225_45R17_calibrated.toml")
+    path = resources.files("tire_core.data").joinpath("225_45R17.toml")
     tire = build_tire(load_definition(path), n_around=32, n_across=8)
     mass = float(MassMatrix(tire.model).M_phi.sum())
     assert 7.7 < mass < 10.5, mass
@@ -245,7 +254,7 @@ def test_a_mesh_coarser_than_the_regions_is_laid_out_evenly_and_names_the_region
     import warnings
     from importlib import resources
     from tire_core.tire import CoarseMeshWarning
-    path = resources.files("tire_core.data").joinpath("225_45R17_calibrated.toml")
+    path = resources.files("tire_core.data").joinpath("225_45R17.toml")
     d = load_definition(path)
     with pytest.warns(CoarseMeshWarning, match=r"'bead_left', 'bead_right'.*n_across >= 7"):
         tire = build_tire(d, n_around=16, n_across=6)

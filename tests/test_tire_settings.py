@@ -17,7 +17,7 @@ OWN = {"contact.friction.tread_stiffness": 2.0e8, "viscoelastic.loss_factor": 0.
 
 
 def _bundled_text():
-    return resources.files("tire_core.data").joinpath("225_45R17.toml").read_text()
+    return resources.files("tire_core.data").joinpath("225_45R17_paper.toml").read_text()
 
 
 def _tire_file(tmp_path, settings_text, name="own.toml"):
@@ -40,7 +40,7 @@ def test_the_settings_table_is_read_quoted_or_as_nested_tables(tmp_path):
     assert tire.settings == OWN
     tire.settings["damping"] = 1.0                        # a copy: the tire's stay
     assert tire.settings["damping"] == 0.0
-    assert build_tire(None, None, 24, 6).settings == {}  # the bundled tire has none
+    assert build_tire("paper", None, 24, 6).settings == {}  # the bundled tire has none
 
 
 @pytest.mark.parametrize("text, words", [
@@ -74,7 +74,7 @@ def test_the_rig_runs_on_the_tires_settings_under_the_users(tmp_path):
     assert cfg.tire_settings == OWN
     # again over the same tire changes nothing; a tire without settings leaves them be
     assert cfg.over_tire(tire.settings).base == cfg.base
-    plain = Rig(build_tire(None, None, 24, 6)).config
+    plain = Rig(build_tire("paper", None, 24, 6)).config
     assert plain.base == ROLLING_SETTINGS and plain.changes == {}
 
 
@@ -125,8 +125,8 @@ def test_fmu_parameters_take_the_tires_settings_unless_given():
     assert p["contact.tread_stiffness"] == 1.0e8                # a new dict
     with pytest.raises(ModelError, match=r"viscoelastic.terms_per_decade.*no FMU parameter.*contact.penalty"):
         fmu_parameters_over({"viscoelastic.terms_per_decade": 3}, p)
-    # the calibrated tire's settings all have FMU parameters, which then carry them
-    cal = load_definition(str(resources.files("tire_core.data").joinpath("225_45R17_calibrated.toml")))
+    # the calibrated default's settings all have FMU parameters, which then carry them
+    cal = load_definition(str(resources.files("tire_core.data").joinpath("225_45R17.toml")))
     assert cal.settings
     got = Settings.from_fmu(fmu_parameters_over(cal.settings, {}))
     assert got == COSIM_SETTINGS.with_(**cal.settings)
@@ -158,12 +158,19 @@ def test_the_fmu_runs_a_tire_file_on_its_settings_and_the_parameters_set_overrid
     # the parameters read back what the tire runs with
     vr = {v.name: k for k, v in s.vars.items()}
     assert s.vars[vr["contact.tread_stiffness"]].getter() == 2.0e8
-    # the bundled tire, without [settings], runs on the FMU's defaults
-    b = _slave()
+    # the paper's bundled tire, named, has no [settings] and runs on the FMU's defaults
+    b = _slave(**{"tire.definition": "paper"})
     b.setup_experiment(0.0)
     b.exit_initialization_mode()
     assert b.element.config.contact.friction.tread_stiffness == COSIM_SETTINGS.contact.friction.tread_stiffness
     assert b.element.config.damping == COSIM_SETTINGS.damping
+    assert "225_45R17_paper.toml" in b.element.tire.definition.source
+    # the default, the calibrated tire, runs on its own
+    c = _slave()
+    c.setup_experiment(0.0)
+    c.exit_initialization_mode()
+    assert c.element.config.contact.friction.tread_stiffness == 2.0e8 and c.element.config.damping == 0.0
+    assert c.element.config.viscoelastic.loss_factor == 0.18
 
 
 def test_a_run_given_no_settings_runs_on_the_tires_and_given_settings_are_used_as_they_are(tmp_path):
@@ -182,7 +189,7 @@ def test_a_run_given_no_settings_runs_on_the_tires_and_given_settings_are_used_a
     assert TireOnRim(tire, Settings()).config == Settings()            # explicit: as it is
     s = for_tire(tire, ROLLING_SETTINGS, {"damping": 1e-4})
     assert s.damping == 1e-4 and s.viscoelastic.loss_factor == 0.18 and s.gravity == 0.0
-    plain = build_tire(None, None, 24, 6)                              # no settings: the defaults
+    plain = build_tire("paper", None, 24, 6)                              # no settings: the defaults
     assert TireOnRim(plain).config == Settings() and for_tire(plain, ROLLING_SETTINGS) == ROLLING_SETTINGS
 
 

@@ -68,7 +68,8 @@ def _xyz(name, kind, unit, text):
 #: its default
 _PARAMETERS = [
         ("inflation_pressure", REAL, "Pa", "inflation pressure, gauge"),
-        ("tire.definition", STRING, "-", "tire definition TOML file; empty = the bundled 225/45 R17", ""),
+        ("tire.definition", STRING, "-", "tire definition TOML file, or the name of a bundled tire (calibrated, paper, "
+         "layered); empty = the bundled calibrated 225/45 R17", ""),
         ("tire.size", STRING, "-", "tire size string such as '205/55 R16' applied to the definition; empty = "
                                    "the definition's own", ""),
         ("mesh.n_around", INTEGER, "-", "elements around the circumference", COSIM_MESH.n_around),

@@ -1,11 +1,11 @@
 """The tire: definition file, size strings, the revolved shell mesh, rim attachment.
 
-A tire definition (TOML, see ``tire_core/data/225_45R17.toml``) gives the mid-surface
-cross-section from bead to bead in normalised coordinates, its regions with thickness,
-material and fibre angle, and the materials (paper Table 1).  A region may instead be
-a construction, ``layers = [...]`` of cord-rubber plies (``[plies.NAME]``) and
-materials through the thickness (:mod:`tire_core.laminate`; example
-``tire_core/data/225_45R17_layered.toml``).  :func:`build_tire` revolves the
+A tire definition (TOML, see ``tire_core/data/225_45R17_paper.toml``) gives the
+mid-surface cross-section from bead to bead in normalised coordinates, its regions with
+thickness, material and fibre angle, and the materials (there: paper Table 1).  A region
+may instead be a construction, ``layers = [...]`` of cord-rubber plies (``[plies.NAME]``)
+and materials through the thickness (:mod:`tire_core.laminate`), as in the bundled
+default ``tire_core/data/225_45R17.toml``, calibrated to real tires (:data:`BUNDLED`).  :func:`build_tire` revolves the
 cross-section about the spin axis into a quad mesh:
 
 * rim frame = global frame at the start: spin axis +Y, X forward, Z up (ISO 8855); a
@@ -17,6 +17,7 @@ cross-section about the spin axis into a quad mesh:
   the paper's condition (section 4.3) for one constant fibre angle per element;
 * the first and the last ring of nodes are the beads, attached to the rim.
 """
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -31,6 +32,13 @@ from .model import Section, ShellModel
 from .settings import TIRE_CORE_MESH
 
 DEFAULT_TIRE = "225_45R17.toml"
+#: the bundled tire definitions by name (tire_core/data): what :func:`load_definition`,
+#: the rig, the identification and the FMU's ``tire.definition`` take besides a path.
+#: "calibrated" is the default: a 225/45 R17 built from its construction and fitted to
+#: real tires (issue 16); "paper" the paper's Table 1 tire of smeared materials (the
+#: default until 2026-12-18); "layered" an example of the layered format on the paper's
+#: profile, not calibrated
+BUNDLED = {"calibrated": DEFAULT_TIRE, "paper": "225_45R17_paper.toml", "layered": "225_45R17_layered.toml"}
 _SIZE = re.compile(r"^\s*(\d{3})\s*/\s*(\d{2,3})\s*Z?R\s*(\d{2}(?:\.\d)?)\s*$", re.IGNORECASE)
 _MAT_KEYS = ("E1", "E2", "E3", "nu12", "nu13", "nu23", "G12", "G13", "G23", "density")
 _ISO_KEYS = ("E", "nu", "density")
@@ -319,11 +327,22 @@ def _parse_layers(r, materials, plies, where):
     return lam
 
 
-def load_definition(path=None, size=None):
-    """Read a tire definition: the bundled default (``None``) or a TOML file path."""
+def bundled_name(path):
+    """The file name in tire_core/data of a bundled tire named ``path`` (a key of
+    :data:`BUNDLED`; None: the default), else None (a path)."""
     if path is None:
-        text = resources.files("tire_core.data").joinpath(DEFAULT_TIRE).read_text()
-        source = f"<bundled {DEFAULT_TIRE}>"
+        return DEFAULT_TIRE
+    p = str(path)
+    return BUNDLED.get(p) if p in BUNDLED and not os.path.exists(p) else None
+
+
+def load_definition(path=None, size=None):
+    """Read a tire definition: a bundled one by name (:data:`BUNDLED`: ``"calibrated"``,
+    the default when ``path`` is None, ``"paper"``, ``"layered"``) or a TOML file path."""
+    name = bundled_name(path)
+    if name is not None:
+        text = resources.files("tire_core.data").joinpath(name).read_text()
+        source = f"<bundled {name}>"
     else:
         try:
             with open(path, encoding="utf-8") as fh:

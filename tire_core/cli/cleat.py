@@ -108,7 +108,8 @@ def main(argv=None):
     ap.add_argument("--spin-inertia", type=float, default=SPIN_INERTIA,
                     help=f"free spin: inertia of rim, hub and brake [kg m^2] (default {SPIN_INERTIA}, the quarter "
                          f"car's)")
-    ap.add_argument("--tire", default=None, help="tire definition TOML (default: bundled 225/45 R17)")
+    ap.add_argument("--tire", default=None,
+                    help="tire definition TOML, or a bundled tire by name: calibrated (the default), paper, layered")
     ap.add_argument("--around", type=int, default=96)
     ap.add_argument("--across", type=int, default=20)
     ap.add_argument("--dt", type=float, default=1e-4, help="time step [s]")

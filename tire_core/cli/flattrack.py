@@ -59,7 +59,8 @@ def _loads(text):
 
 def _sweep_arguments(ap):
     from .rig import _changes
-    ap.add_argument("--tire", default=None, help="tire definition TOML (default: the bundled 225/45 R17)")
+    ap.add_argument("--tire", default=None,
+                    help="tire definition TOML, or a bundled tire by name: calibrated (the default), paper, layered")
     ap.add_argument("--size", default=None, help="size string overriding the file's, e.g. '205/55 R16'")
     ap.add_argument("--mesh", type=mesh_argument, default=RIG_MESH,
                     help=f"elements around x across (default {RIG_MESH[0]}x{RIG_MESH[1]})")

@@ -57,7 +57,8 @@ def run_press(tire, pressure, road, deflection, steps, penalty, points):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tire_core.cli.press", description=__doc__.splitlines()[0])
-    ap.add_argument("--tire", default=None, help="tire definition TOML (default: the bundled 225/45 R17)")
+    ap.add_argument("--tire", default=None,
+                    help="tire definition TOML, or a bundled tire by name: calibrated (the default), paper, layered")
     ap.add_argument("--size", default=None, help="size string overriding the file's, e.g. '205/55 R16'")
     ap.add_argument("--around", type=int, default=96, help="elements around (default 96)")
     ap.add_argument("--across", type=int, default=20, help="elements across the section (default 20)")

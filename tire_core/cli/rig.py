@@ -62,7 +62,8 @@ def parser():
                                  epilog="subcommands: flat-track (steady-state slip, slip angle, camber and load "
                                         "sweeps), mf-fit (the Magic Formula 6.1 .tir file from them); "
                                         "python -m tire_core.rig flat-track --help")
-    ap.add_argument("--tire", default=None, help="tire definition TOML (default: the bundled 225/45 R17)")
+    ap.add_argument("--tire", default=None,
+                    help="tire definition TOML, or a bundled tire by name: calibrated (the default), paper, layered")
     ap.add_argument("--size", default=None, help="size string overriding the file's, e.g. '205/55 R16'")
     ap.add_argument("--mesh", type=mesh_argument, default=RIG_MESH,
                     help=f"elements around x across (default {RIG_MESH[0]}x{RIG_MESH[1]})")

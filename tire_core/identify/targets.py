@@ -50,7 +50,7 @@ from ..rig import modal, rolling_tests, static_tests
 from ..rig.context import RigSettings
 from ..rolling import ROLLING_SETTINGS
 from ..settings import describe
-from ..tire import DEFAULT_TIRE, parse_definition, parse_settings
+from ..tire import BUNDLED, DEFAULT_TIRE, bundled_name, parse_definition, parse_settings
 
 #: material keys a region parameter may name (orthotropic, isotropic)
 MATERIAL_KEYS = ("E1", "E2", "E3", "nu12", "nu13", "nu23", "G12", "G13", "G23", "density", "E", "nu")
@@ -274,10 +274,12 @@ def parse_targets(data, source="<targets>"):
     # the tire definition
     tire = ident.get("tire", "bundled")
     if not isinstance(tire, str):
-        raise ModelError(f"{where}: tire = {tire!r} must be 'bundled' or a path to a tire definition TOML")
-    if tire == "bundled":
-        text = resources.files("tire_core.data").joinpath(DEFAULT_TIRE).read_text()
-        dsource = f"<bundled {DEFAULT_TIRE}>"
+        raise ModelError(f"{where}: tire = {tire!r} must be 'bundled', the name of a bundled tire "
+                         f"({', '.join(BUNDLED)}) or a path to a tire definition TOML")
+    name = DEFAULT_TIRE if tire == "bundled" else bundled_name(tire)
+    if name is not None:
+        text = resources.files("tire_core.data").joinpath(name).read_text()
+        dsource = f"<bundled {name}>"
     else:
         tpath = tire if os.path.isabs(tire) else os.path.join(os.path.dirname(os.path.abspath(source)), tire)
         try:
