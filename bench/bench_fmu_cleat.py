@@ -149,11 +149,16 @@ def parse_setting(spec):
 
 
 def full_parameters(params):
-    """The setting's parameters with the FMU's defaults filled in (for labels and keys)."""
+    """The setting's parameters with what the FMU fills in (for labels, keys and the
+    record): its defaults, with the tire definition's own settings over those not given
+    (as the FMU runs it, tire_core.settings.fmu_parameters_over)."""
     from tire_core.interface import PARAMETER, defaults
+    from tire_core.settings import fmu_parameters_over
+    from tire_core.tire import load_definition
     p = defaults(PARAMETER)
     p.update(params)
-    return p
+    own = load_definition(p["tire.definition"] or None).settings
+    return fmu_parameters_over(own, p, given=set(params))
 
 
 def label(spec):
