@@ -242,3 +242,37 @@ def test_a_failing_trial_point_is_rejected_not_fatal():
     from tire_core.identify.fit import FAILED_RESIDUAL
     assert obj.fun(z + 0.2)[0] == FAILED_RESIDUAL                     # cached: not evaluated again
     assert obj.count == 3
+
+
+def test_the_bundled_example_targets_the_default_tire():
+    # tire_core/data/targets_example.toml parses against the bundled default (the
+    # calibrated 225/45 R17), holds targets out, and every parameter resolves on it
+    from tire_core.tire import DEFAULT_TIRE
+    path = resources.files("tire_core.data").joinpath("targets_example.toml")
+    problem = load_targets(path)
+    assert problem.definition_source == f"<bundled {DEFAULT_TIRE}>"
+    assert problem.definition["tire"]["name"].startswith("225/45 R17, calibrated")
+    assert problem.fit_targets and any(not t.fit for t in problem.targets)
+    assert problem.mesh == (48, 10)
+    own = problem.definition["settings"]
+    for p in problem.parameters:
+        # initial = "definition": the calibrated tire's own values, its [settings] for settings
+        current = own[p.name] if p.kind == "setting" else problem.definition
+        if p.kind == "definition":
+            for key in p.slots[0]:
+                current = current[key]
+        assert p.initial == current, p.name
+    parse_definition(problem.definition_at(problem.initial), problem.definition_source, problem.size)
+    # the upper bounds build too, and reach the definition and the rig's settings
+    upper = [p.upper for p in problem.parameters]
+    data = problem.definition_at(upper)
+    parse_definition(data, problem.definition_source, problem.size)
+    rig = problem.rig_settings(upper)
+    for p in problem.parameters:
+        if p.kind == "definition":
+            got = data
+            for key in p.slots[0]:
+                got = got[key]
+        else:
+            got = rig.changes[p.name]
+        assert got == p.upper, p.name
