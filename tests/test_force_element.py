@@ -257,3 +257,30 @@ def test_a_halved_step_gives_the_mean_rim_load_of_its_substeps(tire, first_conta
     assert np.allclose(F, 0.5 * (Fa + Fb), rtol=1e-12, atol=1e-9) and np.allclose(M, 0.5 * (Ma + Mb), atol=1e-9)
     assert np.array_equal(new.X, b.X)
     assert not np.allclose(F, Fb, rtol=1e-3)        # the halves differ: the mean is not the last half's
+
+
+def test_the_calibrated_tire_is_pressed_to_its_vertical_load_along_the_loading_path():
+    """The calibrated default's steel belt has a second static equilibrium with the middle
+    of the patch lifted off (on 48 x 10 a press to 18 mm in 4.5 mm steps lands there:
+    4880 N on 290 contact points, against 5361 N on 596 pressed gradually).  The
+    initialization at a vertical load must stay on the loading path: its rim height is
+    where a press in 1 mm steps carries the load (to 0.15 mm: the brush friction makes
+    the static state depend a little on the path, 20 N at 15 mm), with the patch's full
+    count of contact points (gravity on, the FMU's default: without it the 4.5 mm steps
+    happen to stay on the path)."""
+    from tire_core.interface import build_element
+    from tire_core.road import Flat
+    from tire_core.tire_on_rim import TireOnRim
+    el = build_element({"mesh.n_around": 48, "mesh.n_across": 10, "init.vertical_load": 4500.0})   # gravity on
+    el.initialize(position=(0.0, 0.0, 0.5), vertical_load=4500.0)
+    inf = el.inflated
+    ground = float(lowest_point(el.tire, inf.state)[2])     # in the rim frame
+    travel = -ground - el.initial_position[2]                 # below first contact (road at z = 0)
+    rig = TireOnRim(el.tire, el.config)
+    rig.use_inflated(inf)
+    rig.set_road(Flat(ground))
+    gradual = rig.press(inf.state, 0.020, 20)
+    want = float(np.interp(4500.0, gradual.force[:, 2], gradual.deflection))
+    assert travel == pytest.approx(want, abs=1.5e-4), (travel, want)
+    k = int(np.searchsorted(gradual.deflection, travel))
+    assert el.outputs["contact_points"] >= 0.9 * gradual.contact_points[k]
