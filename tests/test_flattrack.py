@@ -140,3 +140,20 @@ def test_bad_sweep_arguments_fail_at_once_naming_them(capsys, tmp_path):
         main(["--help"])
     assert e.value.code == 0
     assert "flat-track" in capsys.readouterr().out          # the rig's help names its subcommands
+
+
+def test_load_control_stays_on_the_loading_path_of_the_calibrated_tire():
+    """The calibrated default's belt has a second static equilibrium with the middle of
+    the patch lifted off; pressed in 4 steps (4.3 mm each) at -4 deg camber on 48 x 10 the
+    rig's load control landed there and failed ("carries 4404 N at 17.07 mm, not 4500 N").
+    In steps of at most 2 mm (tire_core.tire_on_rim.press_steps) it finds the load, on the
+    patch's full count of contact points."""
+    from tire_core.tire_on_rim import STATIC_PRESS_STEP, press_steps
+    assert press_steps(0.017, 4) == 9 and press_steps(0.003, 4) == 4 and STATIC_PRESS_STEP == 0.002
+    rig = Rig(None, (48, 10), settings=RigSettings(dt=DT))
+    d, f = FT.load_control(rig, FT.FLAT_PRESSURE, LOAD, camber=np.radians(-4.0))
+    assert f == pytest.approx(LOAD, rel=FT.LOAD_TOL)
+    pr = FT._static_press(rig, FT.FLAT_PRESSURE, np.radians(-4.0), d)
+    curve = FT.press_curve(rig, FT.FLAT_PRESSURE, np.radians(-4.0))
+    k = int(np.searchsorted(curve.deflection, d))
+    assert pr.contact_points[-1] >= 0.9 * curve.contact_points[k]

@@ -45,7 +45,7 @@ from .settings import (STANDARD_GRAVITY, VERTICAL_STIFFNESS_GUESS, Settings,  # 
 from .static import State
 from .director import nodal_bases
 from .state_io import ForceElementState, state_from_bytes, state_to_bytes  # noqa: F401 (re-exported)
-from .tire_on_rim import TireOnRim
+from .tire_on_rim import STATIC_PRESS_STEP, TireOnRim, press_steps  # noqa: F401 (re-exported)
 
 #: largest |q| - 1 accepted for a rim quaternion before it is refused (it is normalised)
 QUATERNION_TOLERANCE = 1e-6
@@ -55,13 +55,6 @@ MAX_RIM_ANGULAR_ACCELERATION = SolverSettings().max_rim_angular_acceleration
 #: deepest static press-down that an initialization at a vertical load tries, as a
 #: fraction of the section height
 MAX_PRESS_DOWN = 0.5
-#: largest load step of the static press-down [m].  The calibrated tire's steel belt has
-#: a second equilibrium with the middle of the patch lifted off: on 48 x 10, pressed to
-#: 18 mm in steps of 4.5 mm it lands there (4880 N on 290 contact points, against
-#: 5361 N on 596 pressed in 2.25 mm steps), and the secant on the load then stays on
-#: it (the rim 1.7 mm too low at 4.5 kN).  Steps of 2 mm follow the loading path
-#: (tests/test_force_element.py)
-STATIC_PRESS_STEP = 0.002
 #: internal step of the dynamics [s] (:class:`~tire_core.settings.SolverSettings`)
 DEFAULT_STEP = SolverSettings().dt
 #: contact points per edge (:class:`~tire_core.settings.ContactSettings`), as the FMU reads it
@@ -219,7 +212,7 @@ class TireForceElement(TireOnRim):
         """Static press-down (:meth:`TireOnRim.press`) from ``travel`` below first contact
         to ``target``; the state, rim load, contact force and points."""
         step = target - travel
-        res = self.press(state, step, max(2, int(np.ceil(abs(step) / STATIC_PRESS_STEP))),
+        res = self.press(state, step, press_steps(step),
                          centre=[c[0], c[1], first_contact - travel], progress=progress)
         if not res.converged:
             raise ConvergenceError(f"static press-down to {target * 1e3:.1f} mm below first contact at the initial "

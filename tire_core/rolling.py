@@ -23,7 +23,7 @@ from .road import CLEAT_EDGE, Cleat, Flat
 from .rotation import quat_from_rotvec, quat_multiply, quat_to_matrix
 from .static import State
 from .settings import ContactSettings, FrictionSettings, PressureSettings, Settings, SolverSettings, for_tire
-from .tire_on_rim import TireOnRim
+from .tire_on_rim import TireOnRim, press_steps
 
 #: default friction coefficient (:class:`~tire_core.settings.FrictionSettings`)
 DEFAULT_FRICTION = FrictionSettings().coefficient
@@ -215,7 +215,7 @@ class RollingSetup(TireOnRim):
             start = State(X, D, nodal_bases(D))
         self.ground = float(lowest_point(tire, start)[2])
         self.set_road(Flat(self.ground))
-        pr = self.press(start, deflection, steps=4, keep_states=True)
+        pr = self.press(start, deflection, steps=press_steps(deflection, 4), keep_states=True)
         if not pr.converged:
             raise ConvergenceError(f"static press-down failed: {pr.message}")
         st = pr.states[-1]

@@ -36,6 +36,22 @@ from .settings import Settings, for_tire
 from .static import State, solve_static
 
 
+#: largest load step of a static press-down [m].  The calibrated tire's steel belt has a
+#: second equilibrium with the middle of the patch lifted off: on 48 x 10 (gravity on),
+#: pressed to 18 mm in steps of 4.5 mm it lands there (4880 N on 290 contact points,
+#: against 5361 N on 596 pressed in 2.25 mm steps); the FMU's initialization at a vertical
+#: load then put the rim 1.7 mm too low, and the flat-track rig's load control failed at
+#: 4.5 kN and -4 deg camber.  Steps of 2 mm follow the loading path
+#: (tests/test_force_element.py)
+STATIC_PRESS_STEP = 0.002
+
+
+def press_steps(drop, least=2):
+    """Load steps of a static press-down by ``drop`` [m]: at least ``least``, each at most
+    :data:`STATIC_PRESS_STEP`."""
+    return max(int(least), int(np.ceil(abs(float(drop)) / STATIC_PRESS_STEP - 1e-9)))
+
+
 def cavity_pressure(tire, pressure, follow_load_factor=False):
     """The inflation pressure [Pa] on the tire's cavity, closed by the rim band.
 

@@ -52,7 +52,7 @@ from ..rolling import RollingRun, RollingSetup, run
 from ..rotation import quat_from_rotvec, quat_to_matrix
 from ..static import State
 from ..director import nodal_bases
-from ..tire_on_rim import TireOnRim
+from ..tire_on_rim import TireOnRim, press_steps
 from .context import as_rig
 from .rolling_tests import _free_slip
 
@@ -174,16 +174,18 @@ LOAD_ITERATIONS = 4
 
 def _static_press(rig, pressure, camber, drop):
     """The static press of a point's RollingSetup to ``drop`` below the first contact of
-    the (cambered) tire, 4 load steps, as :class:`_FlatSetup` does it (and kept under the
+    the (cambered) tire, in the load steps RollingSetup takes (at least 4, at most 2 mm
+    each: :func:`~tire_core.tire_on_rim.press_steps`), as :class:`_FlatSetup` does it (and kept under the
     same key, so the setup takes it from the cache)."""
     cache = rig.__dict__.setdefault("_flat_press", {})
-    key = (float(pressure), float(camber), float(drop), 4)
+    steps = press_steps(drop, 4)
+    key = (float(pressure), float(camber), float(drop), steps)
     if key not in cache:
         st, ground = cambered_start(rig, pressure, camber)
         tor = TireOnRim(rig.tire, rig.config.settings(pressure))
         tor.use_inflated(rig.inflated(pressure))
         tor.set_road(Flat(ground))
-        cache[key] = tor.press(st, drop, steps=4, keep_states=True)
+        cache[key] = tor.press(st, drop, steps=steps, keep_states=True)
     return cache[key]
 
 
