@@ -26,8 +26,9 @@ LOAD = 4500.0
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("flat_track")
-    rc = main(["flat-track", "--tire", "paper", "--mesh", MESH, "--dt", str(DT), "--loads", str(LOAD), "--kappas=-0.01,0,0.01",
-               "--alphas=-3,-1,1,3", "--gammas=-2,2", "--distance", "1.2", "--max-distance", "2.4", "--out", str(out)])
+    rc = main(["flat-track", "--tire", "paper", "--mesh", MESH, "--dt", str(DT), "--loads", str(LOAD),
+               "--kappas=-0.01,0,0.01", "--alphas=-3,-1,1,3", "--gammas=-2,2", "--distance", "1.2",
+               "--max-distance", "2.4", "--out", str(out)])
     assert rc == 0
     doc = json.loads((out / "rig.json").read_text())
     return out, doc["results"]["flat_track"], doc
