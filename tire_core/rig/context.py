@@ -17,7 +17,8 @@ from ..tire_on_rim import TireOnRim, inflate
 #: (bench/bench_rig.py); 48 x 10 takes 25 s, with the footprint length resolved to one
 #: element (43 mm) only and the modes 1-3 % higher
 RIG_MESH = (TIRE_CORE_MESH.n_around, TIRE_CORE_MESH.n_across)
-#: the rig's time step in rolling runs [s] (the FMU's, tire_core.settings.COSIM_SETTINGS)
+#: the rig's time step in rolling runs [s] (the FMU's default on 2026-12-16; it is now
+#: 4e-4, tire_core.settings.COSIM_SETTINGS)
 RIG_DT = 2e-4
 
 
