@@ -216,7 +216,7 @@ class Slave:
         self.s.enterInitializationMode()
         self.set(inputs)
         self.s.exitInitializationMode()
-        return self.get(["init.rim_height", "tire.unloaded_radius", "rim.force.x", "rim.force.z",
+        return self.get(["init.rim_height", "tire.unloaded_radius", "rim.force.x", "rim.force.y", "rim.force.z",
                          "solver.init_time"])
 
     def warnings(self):

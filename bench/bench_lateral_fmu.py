@@ -91,6 +91,8 @@ import sys
 import time
 from pathlib import Path
 
+from bench_fmu_cleat import Slave, full_parameters  # noqa: E402 (bench/ is on the path: run as a script)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SPEED = 10.0            # [m/s]
@@ -140,60 +142,6 @@ def _value(text):
     return text
 
 
-class Slave:
-    """One ShellTire instance through fmpy's FMU2Slave, with its log kept."""
-
-    def __init__(self, unzipdir, md, name):
-        import fmpy
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.types = {v.name: v.type for v in md.modelVariables}
-        self.log = []
-
-        def logger(env, inst, status, category, message):
-            self.log.append((int(status), message.decode(errors="replace").replace("%%", "%")))
-        self._cb = fmi2CallbackFunctions()
-        self._cb.logger = fmi2CallbackLoggerTYPE(logger)
-        self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        self.s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir), modelIdentifier=md.coSimulation.modelIdentifier,
-                           instanceName=name)
-        self.s.instantiate(callbacks=self._cb, loggingOn=True)
-
-    def set(self, values):
-        for k, v in values.items():
-            if k not in self.vr:
-                raise SystemExit(f"the FMU has no variable {k!r}")
-            f = {"Real": self.s.setReal, "Integer": self.s.setInteger, "String": self.s.setString}[self.types[k]]
-            f([self.vr[k]], [v])
-
-    def get(self, names):
-        out = {}
-        for n in names:
-            f = self.s.getInteger if self.types[n] == "Integer" else self.s.getReal
-            out[n] = f([self.vr[n]])[0]
-        return out
-
-    def initialize(self, params, inputs):
-        self.set(params)
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
-        self.set(inputs)
-        self.s.exitInitializationMode()
-        return self.get(["init.rim_height", "tire.unloaded_radius", "rim.force.x", "rim.force.y", "rim.force.z",
-                         "solver.init_time"])
-
-    def warnings(self):
-        return [m for s, m in self.log if s >= 1]
-
-    def close(self):
-        try:
-            self.s.terminate()
-        finally:
-            self.s.freeInstance()
-
-
 # -- the set-up ------------------------------------------------------------------------------
 def fmu_parameters(a):
     """The FMU parameters this bench sets (by name)."""
@@ -207,18 +155,6 @@ def fmu_parameters(a):
         k, _, v = item.partition("=")
         p[k.strip()] = _value(v.strip())
     return p
-
-
-def full_parameters(params):
-    """The FMU's parameters as it runs them: its defaults, the tire definition's own
-    settings over those not given, the given ones (tire_core.settings.fmu_parameters_over)."""
-    from tire_core.interface import PARAMETER, defaults
-    from tire_core.settings import fmu_parameters_over
-    from tire_core.tire import load_definition
-    p = defaults(PARAMETER)
-    p.update(params)
-    own = load_definition(p["tire.definition"] or None).settings
-    return fmu_parameters_over(own, p, given=set(params))
 
 
 def substep(full):
@@ -247,20 +183,6 @@ def windows(unloaded_radius, n_around, v, step, window, distance, max_distance):
     n_first = max(2 * w, int(round(distance / v / step)))
     n_max = max(n_first, int(round(max_distance / v / step)))
     return w, n_first, n_max
-
-
-def settling(FW, MW, n, w, tol, floor_share, trail_scale):
-    """roll_point's check on the first n samples: (F, M, drift, allowed, settled)."""
-    import numpy as np
-    last, prev = slice(n - w, n), slice(n - 2 * w, n - w)
-    F, M = FW[last].mean(axis=0), MW[last].mean(axis=0)
-    ch = np.array([F[0], F[1], M[2]])
-    before = np.array([FW[prev, 0].mean(), FW[prev, 1].mean(), MW[prev, 2].mean()])
-    drift = np.abs(ch - before)
-    floor = floor_share * abs(F[2])
-    allowed = tol * np.abs(ch) + floor
-    allowed[2] = tol * abs(ch[2]) + (floor + tol * abs(ch[1])) * trail_scale
-    return F, M, drift, allowed, bool(np.all(drift <= allowed))
 
 
 def fmu_point(unz, md, params, alpha, sc):
@@ -309,7 +231,7 @@ def fmu_point(unz, md, params, alpha, sc):
                 it[k] = s.s.getInteger(ref_it)[0]
             n += todo
             FW, MW = wheel_loads(F[:n], M[:n], q0, offset)
-            Fm, Mm, drift, allowed, settled = settling(FW, MW, n, w, ft.TOL, ft.FLOOR_SHARE, ft.TRAIL_SCALE)
+            Fm, Mm, drift, allowed, settled = ft.settling(FW, MW, n, w, ft.TOL, ft.FLOOR_SHARE, ft.TRAIL_SCALE)
             if settled or n >= n_max:
                 break
         res["wall"], res["cpu"] = time.perf_counter() - w0, time.process_time() - c0

@@ -256,6 +256,25 @@ def _deg(angle):
     return round(float(np.degrees(angle)), 9)
 
 
+def settling(FW, MW, n, w, tol, floor_share, trail_scale=None):
+    """The settling check of :func:`roll_point` on the first ``n`` samples of the wheel-frame
+    loads FW, MW (n, 3), windows of ``w`` samples: the means of the last window, the
+    change of Fx, Fy and Mz from the window before, what is allowed (``tol`` of each plus
+    ``floor_share`` of Fz; for Mz that floor and ``tol`` of Fy at a lever of
+    ``trail_scale``, default :data:`TRAIL_SCALE`), and whether all three are within it.
+    Returns (F, M, drift, allowed, settled)."""
+    trail_scale = TRAIL_SCALE if trail_scale is None else trail_scale
+    last, prev = slice(n - w, n), slice(n - 2 * w, n - w)
+    F, M = FW[last].mean(axis=0), MW[last].mean(axis=0)
+    ch = np.array([F[0], F[1], M[2]])
+    before = np.array([FW[prev, 0].mean(), FW[prev, 1].mean(), MW[prev, 2].mean()])
+    drift = np.abs(ch - before)
+    floor = floor_share * abs(F[2])
+    allowed = tol * np.abs(ch) + floor
+    allowed[2] = tol * abs(ch[2]) + (floor + tol * abs(ch[1])) * trail_scale
+    return F, M, drift, allowed, bool(np.all(drift <= allowed))
+
+
 def roll_point(setup, distance=DISTANCE, max_distance=MAX_DISTANCE, dt=2e-4, window=WINDOW, tol=TOL,
                floor_share=FLOOR_SHARE, progress=None):
     """Roll ``setup`` ``distance`` [m], then on a window at a time up to ``max_distance``
@@ -278,15 +297,7 @@ def roll_point(setup, distance=DISTANCE, max_distance=MAX_DISTANCE, dt=2e-4, win
         n += todo
         r = _join(runs)
         FW, MW = setup.wheel_loads(r.force, r.moment)
-        last, prev = slice(n - w, n), slice(n - 2 * w, n - w)
-        F, M = FW[last].mean(axis=0), MW[last].mean(axis=0)
-        ch = np.array([F[0], F[1], M[2]])
-        before = np.array([FW[prev, 0].mean(), FW[prev, 1].mean(), MW[prev, 2].mean()])
-        drift = np.abs(ch - before)
-        floor = floor_share * abs(F[2])
-        allowed = tol * np.abs(ch) + floor
-        allowed[2] = tol * abs(ch[2]) + (floor + tol * abs(ch[1])) * TRAIL_SCALE
-        settled = bool(np.all(drift <= allowed))
+        F, M, drift, allowed, settled = settling(FW, MW, n, w, tol, floor_share)
         if settled or n >= n_max:
             return r, FW, MW, F, M, drift, allowed, settled
 
