@@ -91,7 +91,7 @@ import sys
 import time
 from pathlib import Path
 
-from bench_fmu_cleat import Slave, full_parameters  # noqa: E402 (bench/ is on the path: run as a script)
+from bench_fmu_cleat import Slave, _jsonable, full_parameters  # noqa: E402 (bench/ is on the path: run as a script)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -337,15 +337,6 @@ def main(argv=None):
         out["total_wall"] = total
         Path(a.save).write_text(json.dumps(out, indent=1, default=_jsonable))
         print(f"wrote {a.save}")
-
-
-def _jsonable(x):
-    import numpy as np
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(type(x).__name__)
 
 
 def _bench(a, work):
