@@ -15,7 +15,8 @@ the first step, which compiles), then the summary.  On request (``vtk=N``,
 ``animate=N``) the FMU writes the tire's deformed mesh every N communication steps to
 ``<out>/vtk/<name>.pvd`` (its ``output.vtk_folder``), and ``animate`` renders the frames
 as ``<name>.gif`` after the run (:func:`frame_output`).  The cleat run goes on until the
-response has settled after the cleat (:data:`SETTLE`).  From the command
+response has settled after the cleat (:data:`SETTLE`); its bar counts to the expected
+end, not to the cap (:class:`SettleBar`), and ends full.  From the command
 line: ``python -m cosim cleat`` (see ``python -m cosim --help``).
 """
 import json
@@ -28,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tire_core.settings import COSIM_MESH, COSIM_SETTINGS
 
-from .master import Master
+from .master import Master, Record
 from .roads import ISO8608_GD, iso8608_profile, write_profile
 from .tires import DirectTire, FmuTire
 from .vehicle import QuarterCar
@@ -129,6 +130,17 @@ def _ptp_detrended(t, f):
     return float(np.ptp(f - np.polyval(np.polyfit(t, f, 1), t)))
 
 
+def _last_windows(t, t_exit, window):
+    """The number of points ``n`` of the last ``window`` [s] of the times ``t``, and
+    whether the window before it also lies after ``t_exit`` (None: not one window yet)."""
+    if t[-1] - window < t_exit:
+        return None, False
+    n = 1
+    while n < len(t) and t[-1 - n] >= t[-1] - window:
+        n += 1
+    return n, t[-1] - 2 * window >= t_exit and len(t) >= 2 * n
+
+
 def settled(rec, t_exit, weight, window=SETTLE["window"], fraction=SETTLE["fraction"], floor=SETTLE["floor"],
             steady=SETTLE["steady"], ripple=SETTLE["ripple"]):
     """True when the cleat's response is over, from the last ``window`` [s], all after
@@ -139,12 +151,9 @@ def settled(rec, t_exit, weight, window=SETTLE["window"], fraction=SETTLE["fract
     window before, which also lies after ``t_exit``) at no more than ``ripple`` times
     the excursion: the steady ripple of rolling on the mesh, not the cleat."""
     t = rec.columns["t [s]"]
-    if t[-1] - window < t_exit:
+    n, before = _last_windows(t, t_exit, window)
+    if n is None:
         return False
-    n = 1
-    while n < len(t) and t[-1 - n] >= t[-1] - window:
-        n += 1
-    before = t[-1] - 2 * window >= t_exit and len(t) >= 2 * n
     for name in ("Fz [N]", "Fx [N]"):
         col = rec.columns[name]
         excursion = float(np.max(np.abs(np.asarray(col) - col[0])))
@@ -155,6 +164,102 @@ def settled(rec, t_exit, weight, window=SETTLE["window"], fraction=SETTLE["fract
             continue
         return False
     return True
+
+
+def settle_estimate(rec, t_exit, weight, window=SETTLE["window"], fraction=SETTLE["fraction"], floor=SETTLE["floor"],
+                    steady=SETTLE["steady"], ripple=SETTLE["ripple"]):
+    """When the run is expected to have :func:`settled` [s, simulated time], from the
+    record so far, and on what grounds: ``(t, "earliest")`` before a decay can be
+    measured (``t`` is then a lower bound: one window after ``t_exit``, where
+    :func:`settled` first looks, or two windows after it, where the decay is first
+    measured); ``(t, "decay")`` from the decay of Fz's and Fx's variation (less their
+    trend, as :func:`settled` measures it) from the window before to the last one,
+    extrapolated geometrically to the bound that :func:`settled` asks for; ``(None,
+    "not decaying")`` when a force above its bound did not decay over the last window
+    (the run may then go on to the cap).
+
+    >>> rec = Record()
+    >>> for t in np.arange(0.0, 0.4, 1e-3):     # a 12 Hz hop, its amplitude halved every 0.1 s
+    ...     rec.add(**{"t [s]": t, "Fz [N]": 5e3 + 2e3 * 0.5 ** (t / 0.1) * np.sin(75 * t), "Fx [N]": 0.0})
+    >>> t, how = settle_estimate(rec, 0.0, 5e3)
+    >>> how, round(t, 2)                         # settled() first holds at 0.601 s
+    ('decay', 0.58)
+    """
+    t = rec.columns["t [s]"]
+    n, before = _last_windows(t, t_exit, window)
+    if n is None:
+        return t_exit + window, "earliest"
+    if not before:
+        return t_exit + 2 * window, "earliest"
+    need = 0.0
+    for name in ("Fz [N]", "Fx [N]"):
+        col = rec.columns[name]
+        excursion = float(np.max(np.abs(np.asarray(col) - col[0])))
+        bound = max(fraction * excursion, floor * weight)
+        last = _ptp_detrended(t[-n:], col[-n:])
+        prev = _ptp_detrended(t[-2 * n:-n], col[-2 * n:-n])
+        if last <= bound or (steady * prev <= last <= ripple * excursion):
+            continue                                   # this force is settled already
+        if last >= prev:
+            return None, "not decaying"
+        need = max(need, window * math.log(bound / last) / math.log(last / prev))
+    return float(t[-1]) + need, "decay"
+
+
+class SettleBar:
+    """The progress of a run that ends when it has settled (:func:`run` with ``settle``):
+    ``bar`` (a tqdm bar counting communication steps) gets as its total the steps to
+    the expected end, never the cap's unless the response does not decay: first one
+    window after the cleat has left the tire (the earliest end), then the end
+    :func:`settle_estimate` extrapolates from the decay, re-estimated every tenth of a
+    window; its postfix says which, and the cap.  :meth:`finish` sets the total to the
+    steps run, so a run that stops settled ends the bar full."""
+
+    def __init__(self, bar, record, step, t_exit, t_cap, weight, cfg):
+        self.bar, self.record, self.step, self.t_exit, self.t_cap = bar, record, step, t_exit, t_cap
+        self.weight = weight
+        self.cfg = {k: cfg[k] for k in ("window", "fraction", "floor", "steady", "ripple")}
+        self.n_cap = int(round(t_cap / step))
+        self.every = max(1, int(round(0.1 * cfg["window"] / step)))
+        self.totals = []                      # (steps done, total) at each change of the total
+        self._since = self.every
+        self._estimate()
+
+    def _set_total(self, steps, text):
+        steps = min(max(int(math.ceil(steps - 1e-9)), self.bar.n + 1), self.n_cap)
+        if steps != self.bar.total:
+            self.bar.total = steps
+            self.totals.append((self.bar.n, steps))
+        self.bar.set_postfix_str(text, refresh=False)
+
+    def _estimate(self):
+        t_end, how = settle_estimate(self.record, self.t_exit, self.weight, **self.cfg)
+        cap = f"at most {self.t_cap:.3g} s"
+        if how == "earliest":
+            self._set_total(t_end / self.step, f"until settled: not before {t_end:.3g} s, {cap}")
+        elif how == "decay" and t_end <= self.t_cap:
+            self._set_total(t_end / self.step, f"until settled: about {t_end:.3g} s from the decay, {cap}")
+        elif how == "decay":
+            self._set_total(self.n_cap, f"until settled: decaying too slowly to settle before the cap, {cap}")
+        else:
+            self._set_total(self.n_cap, f"until settled: not decaying, so to the cap, {cap}")
+
+    def update(self, k=1):
+        self.bar.update(k)
+        self._since += k
+        if self._since >= self.every or self.bar.n >= self.bar.total:
+            self._since = 0
+            self._estimate()
+
+    def finish(self, stopped):
+        """The run is over: the total is the steps run (the bar full), the postfix why."""
+        t = self.bar.n * self.step
+        if self.bar.total != self.bar.n:
+            self.bar.total = self.bar.n
+            self.totals.append((self.bar.n, self.bar.n))
+        self.bar.set_postfix_str(f"settled at {t:.3g} s" if stopped else
+                                 f"not settled at the cap, {self.t_cap:.3g} s", refresh=False)
+        self.bar.refresh()
 
 
 def frame_output(vtk=None, animate=None, out=None, direct=False):
@@ -225,7 +330,8 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
     response has :func:`settled` after the cleat has left the tire, at most ``cap`` [s]
     after that (and never after ``t_end``).  With ``progress`` each initialization
     stage is printed (the FMU's own stage times included), the first step (which
-    compiles the dynamics' kernels) is timed on its own, and the bar starts after it."""
+    compiles the dynamics' kernels) is timed on its own, and the bar starts after it; a
+    run that stops when settled has a :class:`SettleBar`."""
     say = _say if progress else (lambda text: None)
     vehicle = vehicle or QuarterCar(speed=speed)
     params = _tire_parameters(mesh, road, tire_parameters)
@@ -257,7 +363,7 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
         kw = {k: cfg[k] for k in ("window", "fraction", "floor", "steady", "ripple")}
         stop = lambda rec: settled(rec, t_exit, vehicle.weight, **kw)          # noqa: E731
     n = int(round(t_end / step))
-    bar = None
+    bar = tracker = None
     try:
         w = time.perf_counter()
         say(f"{name}: first step (compiles or loads the dynamics' kernels) ...")
@@ -267,12 +373,16 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
         if progress and n > 1 and not master.stopped:
             try:
                 from tqdm import tqdm
-                bar = tqdm(total=n, initial=1, desc=name + (" (stops when settled)" if stop else ""), unit="step",
-                           leave=True)
+                # a run that stops when settled counts to its expected end, not to the cap (SettleBar)
+                bar = tqdm(total=n, initial=1, desc=name, unit="step", leave=True)
+                if stop is not None:
+                    tracker = SettleBar(bar, master.record, step, t_exit, t_end, vehicle.weight, cfg)
             except ImportError:           # tqdm is an extra: run without a bar
                 bar = None
         if n > 1 and not master.stopped:
-            master.run(t_end, progress=None if bar is None else bar.update, stop=stop)
+            master.run(t_end, progress=None if bar is None else (tracker or bar).update, stop=stop)
+        if tracker is not None:
+            tracker.finish(master.stopped)
     finally:
         if bar is not None:
             bar.close()

@@ -111,13 +111,128 @@ def test_settled_waits_for_a_decaying_transient_and_accepts_a_steady_ripple():
     assert not sc.settled(_record(t, W + 0 * t, 4 * ripple + np.where(t < 0.1, 100.0, 0.0)), 0.1, W)
 
 
+# -- point 2b: the bar of a run that stops when settled ---------------------------------------
+def _hop(t, halving=0.1, amplitude=2e3, W=5e3):
+    """Fz of a 12 Hz hop whose amplitude halves every ``halving`` [s] (no decay: None)."""
+    decay = 1.0 if halving is None else 0.5 ** (t / halving)
+    return W + amplitude * decay * np.sin(75 * t)
+
+
+def test_settle_estimate_is_a_lower_bound_then_extrapolates_the_decay():
+    W, rec = 5e3, Record()
+    first, seen = None, {}
+    for k, t in enumerate(np.arange(0.0, 1.0, 1e-3)):
+        rec.add(**{"t [s]": t, "Fz [N]": _hop(t), "Fx [N]": 0.0})
+        if k in (50, 150, 400):
+            seen[k] = sc.settle_estimate(rec, 0.0, W)
+        if first is None and sc.settled(rec, 0.0, W):
+            first = t
+    assert seen[50] == (pytest.approx(0.1), "earliest")         # settled() looks one window after the exit
+    assert seen[150] == (pytest.approx(0.2), "earliest")        # a decay needs two windows after it
+    t_est, how = seen[400]
+    assert how == "decay" and abs(t_est - first) < 0.05, (t_est, first)      # settled() first holds at 0.601 s
+    # a hop that does not decay, well above the bounds, is not estimated
+    rec = Record()
+    for t in np.arange(0.0, 0.4, 1e-3):
+        rec.add(**{"t [s]": t, "Fz [N]": _hop(t, halving=None), "Fx [N]": 0.0})
+    assert sc.settle_estimate(rec, 0.0, W) == (None, "not decaying")
+
+
+class _Bar:
+    """What SettleBar needs of a tqdm bar, recording each postfix."""
+
+    def __init__(self, total, initial=1):
+        self.total, self.n, self.postfix = total, initial, []
+
+    def update(self, k=1):
+        self.n += k
+
+    def set_postfix_str(self, text, refresh=True):
+        self.postfix.append(text)
+
+    def refresh(self):
+        pass
+
+
+def _drive(halving, stop_when_settled=True):
+    """A SettleBar over the hop, the cleat leaving at t = 0, the cap at 0.5 s."""
+    cfg, W, step, cap = dict(sc.SETTLE), 5e3, 1e-3, 0.5
+    rec = Record()
+    for t in (0.0, step):            # the start and the first step, after which the bar opens
+        rec.add(**{"t [s]": t, "Fz [N]": _hop(t, halving), "Fx [N]": 0.0})
+    bar = _Bar(total=int(round(cap / step)))
+    tracker = sc.SettleBar(bar, rec, step, 0.0, cap, W, cfg)
+    stopped = False
+    for k in range(2, int(round(cap / step)) + 1):
+        t = k * step
+        rec.add(**{"t [s]": t, "Fz [N]": _hop(t, halving), "Fx [N]": 0.0})
+        tracker.update(1)
+        assert bar.total > bar.n or k == int(round(cap / step)), (k, bar.total, bar.n)   # never an overrun bar
+        if stop_when_settled and sc.settled(rec, 0.0, W):
+            stopped = True
+            break
+    tracker.finish(stopped)
+    return bar, tracker, stopped
+
+
+def test_the_bar_counts_to_the_expected_end_not_to_the_cap():
+    bar, tracker, stopped = _drive(halving=0.05)
+    assert stopped and bar.n < 400
+    n_cap = 500
+    totals = [total for _, total in tracker.totals]
+    assert totals[0] == 100 and totals[0] < n_cap        # first the earliest end: a window after the exit
+    assert n_cap not in totals                               # never the cap's, the response decaying
+    # from the decay the total is within 50 steps (50 ms) of where the run stopped ...
+    decay = [total for n, total in tracker.totals if n > 200]
+    assert decay and all(abs(total - bar.n) < 50 for total in decay[-3:]), (decay, bar.n)
+    # ... and the bar ends full, saying why
+    assert bar.n == bar.total and bar.postfix[-1].startswith("settled at")
+    assert any("from the decay" in text for text in bar.postfix)
+
+
+def test_a_response_that_does_not_settle_goes_to_the_cap_and_says_so():
+    bar, tracker, stopped = _drive(halving=None)
+    assert not stopped and bar.n == bar.total == 500
+    assert tracker.totals[0][1] == 100                         # the earliest end first
+    assert any("not decaying" in text for text in bar.postfix)
+    assert bar.postfix[-1].startswith("not settled at the cap")
+
+
+class _Recorded:
+    """tqdm, its bars kept (the run's bar, looked at after it has closed)."""
+    bars = []
+
+    def __new__(cls, *args, **kwargs):
+        import tqdm
+        bar = tqdm.std.tqdm(*args, **kwargs)
+        cls.bars.append(bar)
+        return bar
+
+
 @pytest.fixture(scope="module")
 def cleat_run(tmp_path_factory):
     """The cleat at 20 km/h to the settled end, directly (no FMU), 24 x 6, on the paper's
     tire (on 24 x 6 the calibrated default loses its bead regions, and its response
-    after the cleat still decays, by 5 % per 0.05 s, at the 0.5 s cap)."""
-    return sc.cleat(20.0, mesh=MESH, direct=True, progress=False, out=tmp_path_factory.mktemp("cleat"),
-                    tire_parameters={"tire.definition": "paper"})
+    after the cleat still decays, by 5 % per 0.05 s, at the 0.5 s cap); with its bar,
+    which is kept (``run.bars``)."""
+    _Recorded.bars = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("tqdm.tqdm", _Recorded)
+        r = sc.cleat(20.0, mesh=MESH, direct=True, progress=True, out=tmp_path_factory.mktemp("cleat"),
+                     tire_parameters={"tire.definition": "paper"})
+    r.bars = list(_Recorded.bars)
+    return r
+
+
+def test_the_settled_run_ends_its_bar_full(cleat_run):
+    (bar,) = cleat_run.bars
+    s = cleat_run.summary
+    steps = s["steps"]
+    assert s["settled"] and bar.n == bar.total == steps, (bar.n, bar.total, steps)
+    t_out = s["cleat enters, leaves the tire at [s]"][1]
+    n_cap = int(round((t_out + sc.SETTLE["cap"]) / s["communication step [s]"]))
+    assert steps < n_cap
+    assert "settled at" in str(bar.postfix)
 
 
 def test_the_cleat_run_ends_settled_and_reports_the_settled_force(cleat_run):
