@@ -24,13 +24,14 @@ ALLOWED = {
     "fmu": {"fmu", "tire_core", "numpy", "scipy", "numba", "pythonfmu", "fmpy"},
     "cosim": {"cosim", "fmu", "tire_core", "numpy", "scipy", "numba", "fmpy", "pythonfmu", "matplotlib", "tqdm"},
 }
-EXTRAS = ("matplotlib", "meshio", "tqdm", "fmpy", "pythonfmu")
+EXTRAS = ("matplotlib", "meshio", "tqdm", "fmpy", "pythonfmu", "dask", "distributed")
 #: layer -> optional extras it may import, only inside a function (a lazy import, asked
 #: for by a feature that needs it, with an error naming the extra when it is missing):
 #: the VTK output of the FMU and of the rig (meshio, the ``io`` extra), the sweep runner
-#: (dask, distributed, pyarrow for Parquet, bokeh for the dashboard: the ``sweep`` extra)
+#: (dask, distributed, pyarrow for Parquet, bokeh for the dashboard: the ``sweep`` extra),
+#: the flat track's parallel points (tire_core.rig.parallel: dask, distributed)
 LAZY = {
-    "tire_core": {"meshio"},
+    "tire_core": {"meshio", "dask", "distributed"},
     "tire_core.cli": set(),
     "fmu": {"meshio"},
     "cosim": {"meshio", "dask", "distributed", "pyarrow", "bokeh"},

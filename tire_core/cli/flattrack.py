@@ -57,6 +57,23 @@ def _loads(text):
     return vals
 
 
+def _workers(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give 1 worker (serial) or more")
+    return v
+
+
+def _scheduler(text):
+    from ..rig.parallel import ADDRESS
+    if not ADDRESS.match(text.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a Dask scheduler address such as tcp://host:8786")
+    return text.strip()
+
+
 def _sweep_arguments(ap):
     from .rig import _changes
     ap.add_argument("--tire", default=None,
@@ -84,6 +101,15 @@ def _sweep_arguments(ap):
     ap.add_argument("--dt", type=_positive, default=RIG_DT, help=f"time step [s] (default {RIG_DT:g})")
     ap.add_argument("--settings", type=_changes, default={}, metavar="NAME=VALUE,...",
                     help="dotted settings of the rolling runs (as the rig's --settings)")
+    ap.add_argument("--combined-alphas", type=_floats, default=[], metavar="DEG,...",
+                    help="combined slip: the kappa sweep at each of these slip angles [deg] (default none)")
+    ap.add_argument("--combined-kappas", type=_floats, default=None, metavar="KAPPA,...",
+                    help="the slip ratios of the combined-slip sweeps (default --kappas)")
+    ap.add_argument("--workers", type=_workers, default=None,
+                    help="run the points in parallel on a local Dask cluster of N processes, one thread each "
+                         "(default 1: serially; needs the sweep extra, pip install -e '.[sweep]')")
+    ap.add_argument("--scheduler", type=_scheduler, default=None, metavar="tcp://HOST:PORT",
+                    help="run the points on the Dask cluster at this scheduler (its workers need ShellTire)")
     ap.add_argument("--no-plots", action="store_true", help="JSON, CSV (and .tir) only")
 
 
@@ -110,6 +136,15 @@ def mf_fit_parser():
     return ap
 
 
+def _say():
+    """Print a line above the progress bar (tqdm's write when the bar is tqdm's)."""
+    try:
+        from tqdm import tqdm
+        return tqdm.write
+    except ImportError:
+        return print
+
+
 def run_sweeps(a):
     """The flat track of the parsed arguments: (FlatTrackResult, Rig, cost)."""
     import time
@@ -130,7 +165,9 @@ def run_sweeps(a):
     w, c = time.perf_counter(), time.process_time()
     try:
         res = FT.flat_track(rig, a.loads, a.kappas, a.alphas, a.gammas, a.pressure, a.speed, a.distance,
-                            a.max_distance, a.window, a.tol, progress=cb)
+                            a.max_distance, a.window, a.tol, progress=cb, combined_alphas_deg=a.combined_alphas,
+                            combined_kappas=a.combined_kappas, workers=a.workers, scheduler=a.scheduler,
+                            say=_say())
     finally:
         close()
     return res, rig, (time.perf_counter() - w, time.process_time() - c)
@@ -141,7 +178,9 @@ def _write_flat_track(out, res, rig, cost, a):
     os.makedirs(out, exist_ok=True)
     write_csv(out, res)
     options = {"flat_track": {k: getattr(a, k) for k in ("loads", "kappas", "alphas", "gammas", "pressure", "speed",
-                                                         "distance", "max_distance", "window", "tol", "dt")}}
+                                                         "distance", "max_distance", "window", "tol", "dt",
+                                                         "combined_alphas", "combined_kappas", "workers",
+                                                         "scheduler")}}
     write_json(out, rig, {"flat_track": res}, {"flat_track": cost}, options)
 
 
@@ -162,11 +201,18 @@ def summary(doc):
                      f"{_n(c['camber stiffness dFy/dgamma [N/rad]'], 1e-3)} kN/rad, relaxation length "
                      f"{_n(c['lateral relaxation length [m]'], digits=3)} m")
     pts = doc["points"]
-    bad = [p for p in pts if not p["settled"]]
-    lines.append(f"{len(pts) - len(bad)} of {len(pts)} points settled" + (
-        ": NOT settled " + ", ".join(f"{p['sweep']} (kappa {p['kappa']:g}, alpha {p['alpha [deg]']:g} deg, gamma "
-                                      f"{p['gamma [deg]']:g} deg, {p['Fz target [N]']:g} N)" for p in bad)
-        if bad else ""))
+    name = lambda p: (f"{p['sweep']} (kappa {p['kappa']:g}, alpha {p['alpha [deg]']:g} deg, gamma "   # noqa: E731
+                      f"{p['gamma [deg]']:g} deg, {p['Fz target [N]']:g} N)")
+    failed = [p for p in pts if p.get("error")]
+    bad = [p for p in pts if not p["settled"] and not p.get("error")]
+    lines.append(f"{len(pts) - len(bad) - len(failed)} of {len(pts)} points settled" + (
+        ": NOT settled " + ", ".join(name(p) for p in bad) if bad else ""))
+    if failed:
+        lines.append(f"{len(failed)} point(s) FAILED: " + "; ".join(f"{name(p)}: {p['error']}" for p in failed))
+    r = doc.get("runner") or {}
+    if r.get("workers", 1) != 1 or r.get("scheduler"):
+        lines.append(f"ran on {r.get('scheduler')} Dask cluster, {r.get('workers')} worker(s), "
+                     f"{r.get('worker processes used')} used; points' CPU {_n(r.get('points cpu [s]'), digits=0)} s")
     return lines
 
 

@@ -31,6 +31,13 @@ the press is not repeated for each slip.  Each roll itself starts with the tread
 undeflected (RollingSetup has no way to start from another run's rolling state): it
 rolls ``distance`` and then on in windows until the forces settle or ``max_distance``.
 
+The points are independent runs: :func:`flat_track` runs them serially, or in parallel
+on Dask distributed (``workers`` > 1 or a ``scheduler``: :mod:`tire_core.rig.parallel`,
+each worker process keeping its own rig, so the reuse above holds per process), with the
+same result per point either way.  A point that fails is recorded with its error
+(:func:`run_entry`), and the sweep goes on.  Besides the pure-slip sweeps a run can hold
+combined slip: the kappa sweep at fixed slip angles (``combined_alphas_deg``).
+
 Settling: the means over the last window and the window before (each a whole number of
 element passings, :func:`tire_core.lateral.steady_point`'s windows) differ by at most
 ``tol |F| + floor`` in each of Fx and Fy (``floor`` = ``floor_share`` Fz), and in Mz by
@@ -86,7 +93,7 @@ KX_RANGE = 0.0101
 KY_RANGE = np.radians(1.01)
 CAMBER_RANGE = np.radians(2.01)
 #: the sweeps a flat-track run can hold
-SWEEPS = ("kappa", "alpha", "gamma")
+SWEEPS = ("kappa", "alpha", "gamma", "combined")
 
 
 class _FlatSetup(RollingSetup):
@@ -239,6 +246,11 @@ class FlatPoint:
     cpu: float                  # [s]
     relaxation: float = float("nan")    # rolled distance to 63 % of the steady Fy (a step in alpha) [m]
     history: dict = field(default_factory=dict, repr=False)   # x [m], Fx, Fy, Fz [N], Mz [N m] per step
+    error: str = ""             # why the point failed ("" when it ran; a failed point has NaN loads)
+
+    @property
+    def failed(self):
+        return bool(self.error)
 
     def row(self):
         F, M = self.force, self.moment
@@ -248,7 +260,18 @@ class FlatPoint:
                 "Fx [N]": F[0], "Fy [N]": F[1], "Fz [N]": F[2], "Mx [N m]": M[0], "My [N m]": M[1], "Mz [N m]": M[2],
                 "drift Fx [N]": self.drift[0], "drift Fy [N]": self.drift[1], "drift Mz [N m]": self.drift[2],
                 "settled": bool(self.settled), "distance [m]": self.distance, "steps": self.steps,
-                "wall [s]": self.wall, "cpu [s]": self.cpu, "relaxation length [m]": self.relaxation}
+                "wall [s]": self.wall, "cpu [s]": self.cpu, "relaxation length [m]": self.relaxation,
+                "error": self.error}
+
+
+def failed_point(entry, exc, wall=0.0, cpu=0.0):
+    """The record of a plan ``entry`` (sweep, load, kappa, alpha, gamma) whose run raised
+    ``exc`` (an exception, or its message): NaN loads, not settled, the error kept."""
+    sweep, load, k, a, g = entry
+    nan3 = np.full(3, np.nan)
+    msg = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
+    return FlatPoint(sweep, float(load), float(k), float(a), float(g), float("nan"), float("nan"), nan3, nan3.copy(),
+                     nan3.copy(), nan3.copy(), False, 0.0, 0, float(wall), float(cpu), error=msg or "failed")
 
 
 def _deg(angle):
@@ -311,13 +334,8 @@ def _join(runs):
                       centre=cat("centre"))
 
 
-def point(rig, load, kappa=0.0, alpha=0.0, gamma=0.0, pressure=FLAT_PRESSURE, speed=FLAT_SPEED, sweep="",
-          distance=DISTANCE, max_distance=MAX_DISTANCE, window=WINDOW, tol=TOL, floor_share=FLOOR_SHARE,
-          progress=None, keep_history=True):
-    """One steady-state point: the axle at the static deflection of ``load`` [N] (of the
-    cambered tire), the rim yawed by ``alpha`` and cambered by ``gamma`` [rad], spun at
-    ``kappa`` relative to free rolling, rolled until it settles (:func:`roll_point`)."""
-    rig = as_rig(rig)
+def check_point(load, kappa=0.0, alpha=0.0, gamma=0.0):
+    """Refuse a point the flat track does not sweep (a ModelError naming the value)."""
     for name, a in (("alpha", alpha), ("gamma", gamma)):
         if not np.isfinite(a) or abs(a) >= np.radians(30.0):
             raise ModelError(f"{name} = {a!r} rad: the flat track sweeps |{name}| < 30 deg (0.52 rad)")
@@ -325,6 +343,16 @@ def point(rig, load, kappa=0.0, alpha=0.0, gamma=0.0, pressure=FLAT_PRESSURE, sp
         raise ModelError(f"kappa = {kappa!r}: the flat track sweeps |kappa| < 0.5")
     if not np.isfinite(load) or load <= 0:
         raise ModelError(f"load = {load!r} N must be > 0")
+
+
+def point(rig, load, kappa=0.0, alpha=0.0, gamma=0.0, pressure=FLAT_PRESSURE, speed=FLAT_SPEED, sweep="",
+          distance=DISTANCE, max_distance=MAX_DISTANCE, window=WINDOW, tol=TOL, floor_share=FLOOR_SHARE,
+          progress=None, keep_history=True):
+    """One steady-state point: the axle at the static deflection of ``load`` [N] (of the
+    cambered tire), the rim yawed by ``alpha`` and cambered by ``gamma`` [rad], spun at
+    ``kappa`` relative to free rolling, rolled until it settles (:func:`roll_point`)."""
+    rig = as_rig(rig)
+    check_point(load, kappa, alpha, gamma)
     w0, c0 = time.perf_counter(), time.process_time()
     d, _ = load_control(rig, pressure, load, gamma)
     s0 = _free_slip(rig, pressure, load, speed)
@@ -379,14 +407,26 @@ class FlatTrackResult:
     dt: float
     settings: dict = field(default_factory=dict)
     tire: dict = field(default_factory=dict)        # the tire (Rig.describe) and its dimensions for the .tir
+    runner: dict = field(default_factory=dict)      # how the points ran: workers, scheduler, dashboard, CPU
 
     @property
     def settled(self):
         return all(p.settled for p in self.points)
 
+    @property
+    def failed(self):
+        """The points whose run failed (their error recorded)."""
+        return [p for p in self.points if p.failed]
+
     def sweep(self, name, load=None):
         """The points of sweep ``name`` (at ``load``), with the shared free-rolling point,
-        sorted by the swept variable."""
+        sorted by the swept variable.  "combined": every point at gamma = 0 whose alpha
+        has a point with kappa != 0 (so each alpha's pure point too), sorted by load,
+        alpha and kappa."""
+        if name == "combined":
+            at = [p for p in self.points if (load is None or p.load == load) and p.gamma == 0.0]
+            alphas = {(p.load, p.alpha) for p in at if p.alpha != 0.0 and p.kappa != 0.0}
+            return sorted((p for p in at if (p.load, p.alpha) in alphas), key=lambda p: (p.load, p.alpha, p.kappa))
         key = {"kappa": "kappa", "alpha": "alpha", "gamma": "gamma"}[name]
         others = [k for k in ("kappa", "alpha", "gamma") if k != key]
         pts = [p for p in self.points if (load is None or p.load == load) and
@@ -397,7 +437,7 @@ class FlatTrackResult:
         return {"pressure [Pa]": self.pressure, "speed [m/s]": self.speed, "loads [N]": list(self.loads),
                 "unloaded radius [m]": self.unloaded_radius, "mesh [around x across]": list(self.mesh),
                 "rolling time step [s]": self.dt, "settings": self.settings, "all settled": self.settled,
-                "tire": self.tire,
+                "tire": self.tire, "runner": self.runner, "failed points": len(self.failed),
                 "conventions": "tire_core.lateral: ISO 8855 W axes, moments about the contact centre; alpha > 0 "
                                "the heading left of the travel (Ky > 0; ISO 8855's slip angle is -alpha), gamma > 0 "
                                "the top to the right, kappa > 0 driving (relative to free rolling)",
@@ -459,13 +499,14 @@ def characteristic(result, rig=None):
     """The characteristic numbers per load from the points of ``result``."""
     out = []
     for load in result.loads:
-        at = [p for p in result.points if p.load == load]
+        at = [p for p in result.points if p.load == load and not p.failed]
         free = [p for p in at if p.kappa == 0 and p.alpha == 0 and p.gamma == 0]
-        fz = free[0].force[2] if free else float(np.mean([p.force[2] for p in at]))
+        fz = free[0].force[2] if free else (float(np.mean([p.force[2] for p in at])) if at else float("nan"))
         c = Characteristic(float(load), float(fz))
-        kp = result.sweep("kappa", load)
+        ran = lambda pts: [p for p in pts if not p.failed]      # noqa: E731
+        kp = ran(result.sweep("kappa", load))
         c.kx = _slope([p.kappa for p in kp], [p.force[0] for p in kp], KX_RANGE)
-        ap = result.sweep("alpha", load)
+        ap = ran(result.sweep("alpha", load))
         c.ky = _slope([p.alpha for p in ap], [p.force[1] for p in ap], KY_RANGE)
         small = [p for p in ap if p.alpha != 0]
         if small:
@@ -481,42 +522,96 @@ def characteristic(result, rig=None):
             pos = [p for p in small if p.alpha > 0 and np.isfinite(p.relaxation)]
             if pos:
                 c.relaxation = min(pos, key=lambda p: p.alpha).relaxation
-        gp = result.sweep("gamma", load)
+        gp = ran(result.sweep("gamma", load))
         c.camber_stiffness = _slope([p.gamma for p in gp], [p.force[1] for p in gp], CAMBER_RANGE)
         out.append(c)
     return out
 
 
-def flat_track(rig, loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_deg=GAMMAS_DEG,
-               pressure=FLAT_PRESSURE, speed=FLAT_SPEED, distance=DISTANCE, max_distance=MAX_DISTANCE,
-               window=WINDOW, tol=TOL, progress=None, keep_history=True):
-    """The flat-track sweeps at each load: kappa at alpha = gamma = 0, alpha at kappa =
-    gamma = 0, gamma at kappa = alpha = 0 (the free-rolling point shared), each point
-    rolled until it settles (:func:`point`); ``progress(fraction)`` after each point.
-    Returns a :class:`FlatTrackResult` with the characteristic numbers."""
-    rig = as_rig(rig)
+def plan(loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_deg=GAMMAS_DEG, combined_alphas_deg=(),
+         combined_kappas=None):
+    """The points of a flat-track run in the order they are run: at each load the kappa
+    sweep (alpha = gamma = 0), the alpha sweep (kappa = gamma = 0), the gamma sweep (kappa =
+    alpha = 0), and the combined slip: each of ``combined_kappas`` (default ``kappas``) at
+    each of ``combined_alphas_deg`` (gamma = 0).  Each point once, as ``(sweep, load [N],
+    kappa, alpha [rad], gamma [rad])``, ``sweep`` the first sweep that asked for it
+    ("combined" for kappa != 0 at alpha != 0).  Every point is checked first
+    (:func:`check_point`), so a bad value fails before anything runs."""
     loads = [float(f) for f in loads]
     if not loads:
         raise ModelError("the flat track needs at least one load")
-    for name, vals in (("kappas", kappas), ("alphas_deg", alphas_deg), ("gammas_deg", gammas_deg)):
+    combined_kappas = kappas if combined_kappas is None else combined_kappas
+    for name, vals in (("kappas", kappas), ("alphas_deg", alphas_deg), ("gammas_deg", gammas_deg),
+                       ("combined_alphas_deg", combined_alphas_deg), ("combined_kappas", combined_kappas)):
         if any(not np.isfinite(v) for v in vals):
             raise ModelError(f"{name} {list(vals)} must be finite")
-    plan, seen = [], set()
+    rad = lambda v: float(np.radians(v))        # noqa: E731
+    out, seen = [], set()
     for load in loads:
-        for sweep, values in (("kappa", kappas), ("alpha", alphas_deg), ("gamma", gammas_deg)):
-            for v in values:
-                k = float(v) if sweep == "kappa" else 0.0
-                a = float(np.radians(v)) if sweep == "alpha" else 0.0
-                g = float(np.radians(v)) if sweep == "gamma" else 0.0
+        groups = (("kappa", [(float(v), 0.0, 0.0) for v in kappas]),
+                  ("alpha", [(0.0, rad(v), 0.0) for v in alphas_deg]),
+                  ("gamma", [(0.0, 0.0, rad(v)) for v in gammas_deg]),
+                  ("combined", [(float(k), rad(a), 0.0) for a in combined_alphas_deg for k in combined_kappas]))
+        for sweep, values in groups:
+            for k, a, g in values:
                 key = (load, k, a, g)
-                if key not in seen:
-                    seen.add(key)
-                    plan.append((sweep, load, k, a, g))
-    points = []
-    for i, (sweep, load, k, a, g) in enumerate(plan):
-        cb = None if progress is None else (lambda f, i=i: progress((i + f) / len(plan)))
-        points.append(point(rig, load, k, a, g, pressure, speed, sweep, distance, max_distance, window, tol,
-                            progress=cb, keep_history=keep_history))
+                if key in seen:
+                    continue
+                seen.add(key)
+                check_point(load, k, a, g)
+                label = sweep
+                if sweep == "combined" and not (k != 0 and a != 0):
+                    label = "alpha" if a != 0 else "kappa"
+                out.append((label, load, k, a, g))
+    return out
+
+
+def run_entry(rig, entry, options, progress=None):
+    """The plan ``entry`` (:func:`plan`) run by :func:`point` with the keyword ``options``;
+    a point that raises is recorded (:func:`failed_point`: NaN loads, not settled, the
+    error kept), not raised: the points are independent runs, and one that fails (a load
+    the press-down cannot carry, a Newton failure) does not take the sweep down."""
+    sweep, load, k, a, g = entry
+    w0, c0 = time.perf_counter(), time.process_time()
+    try:
+        return point(rig, load, k, a, g, sweep=sweep, progress=progress, **options)
+    except Exception as exc:        # noqa: BLE001 (any failure of one point is that point's record)
+        return failed_point(entry, exc, time.perf_counter() - w0, time.process_time() - c0)
+
+
+def flat_track(rig, loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_deg=GAMMAS_DEG,
+               pressure=FLAT_PRESSURE, speed=FLAT_SPEED, distance=DISTANCE, max_distance=MAX_DISTANCE,
+               window=WINDOW, tol=TOL, progress=None, keep_history=True, combined_alphas_deg=(),
+               combined_kappas=None, workers=None, scheduler=None, say=print, dashboard_address=":8787"):
+    """The flat-track sweeps at each load (:func:`plan`: kappa at alpha = gamma = 0, alpha
+    at kappa = gamma = 0, gamma at kappa = alpha = 0, the free-rolling point shared, and
+    the combined slip kappa at ``combined_alphas_deg``), each point rolled until it
+    settles (:func:`point`); ``progress(fraction)`` as the points run.  A point that fails
+    is recorded with its error (:func:`run_entry`) and the sweep goes on.
+
+    ``workers`` > 1 runs the points in parallel on a Dask LocalCluster of that many
+    processes, one thread each, and ``scheduler`` ("tcp://host:8786") on an existing Dask
+    cluster (:mod:`tire_core.rig.parallel`; needs the ``sweep`` extra); serially (the
+    default, and ``workers`` = 1) in this process.  Each point gives the same result
+    either way.  ``say`` prints the runner's messages (the dashboard's address).
+    Returns a :class:`FlatTrackResult` with the characteristic numbers."""
+    from . import parallel as P
+    rig = as_rig(rig)
+    entries = plan(loads, kappas, alphas_deg, gammas_deg, combined_alphas_deg, combined_kappas)
+    loads = [float(f) for f in loads]
+    n = P.check_runner(workers, scheduler)
+    options = {"pressure": pressure, "speed": speed, "distance": distance, "max_distance": max_distance,
+               "window": window, "tol": tol, "keep_history": keep_history}
+    if n == 1 and scheduler is None:
+        points = []
+        for i, e in enumerate(entries):
+            cb = None if progress is None else (lambda f, i=i: progress((i + f) / len(entries)))
+            points.append(run_entry(rig, e, options, cb))
+        runner = {"workers": 1, "scheduler": None, "dashboard": None}
+    else:
+        points, runner = P.run_points(rig, entries, options, workers=n, scheduler=scheduler, progress=progress,
+                                      say=say, dashboard_address=dashboard_address)
+    runner["points cpu [s]"] = float(sum(p.cpu for p in points))
     tor = rig.on_rim(pressure)
     cfg = rig.config.settings(pressure)
     settings = {"friction coefficient": cfg.contact.friction.coefficient,
@@ -526,7 +621,7 @@ def flat_track(rig, loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_de
                 "distance before the first check [m]": distance, "largest distance [m]": max_distance,
                 "averaging window [m]": window}
     res = FlatTrackResult(float(pressure), float(speed), loads, points, [], float(tor.unloaded_radius), rig.mesh,
-                          rig.config.dt, settings)
+                          rig.config.dt, settings, runner=runner)
     res.characteristic = characteristic(res)
     res.tire = tire_info(rig, pressure, res.nominal)
     for c in res.characteristic:
