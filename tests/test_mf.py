@@ -119,6 +119,63 @@ def test_the_fit_recovers_known_coefficients_from_synthetic_data():
     assert f.worst() < 1e-6
 
 
+#: combined-slip coefficients of the magnitude of the TNO 205/60 R15 sample file's (RBX1 13.05, RBX2 9.72,
+#: RCX1 1.0, RBY1 10.6, RBY2 7.9, RCY1 1.05), a little apart from them and from the fit's start
+COMBINED = {"RBX1": 9.0, "RBX2": 6.5, "RCX1": 1.1, "REX1": -0.4, "RBY1": 7.5, "RBY2": 5.0, "RCY1": 0.95,
+            "REY1": 0.2, "RHY1": 0.004, "SSZ1": 0.012, "SSZ2": 0.03}
+
+
+def test_the_combined_slip_weightings_against_hand_values():
+    """Pacejka 2012 (4.E50-4.E65) with E = 0 and no shifts: Gxa = cos(RCX1 atan(Bxa tan
+    alpha)), Bxa = RBX1 cos(atan(RBX2 kappa)); Gyk = cos(RCY1 atan(Byk kappa)), Byk = RBY1
+    cos(atan(RBY2 tan alpha)).  A file without combined-slip coefficients gives the pure
+    forces (the weightings 1, no kappa-induced side force)."""
+    p = dict(SET, RBX1=10.0, RBX2=4.0, RCX1=1.2, RBY1=8.0, RBY2=3.0, RCY1=0.9)
+    k, a, fz = 0.05, 0.1, 5000.0
+    bxa = 10.0 * np.cos(np.arctan(4.0 * k))
+    gxa = np.cos(1.2 * np.arctan(bxa * np.tan(a)))
+    assert E.gxa(p, k, a, fz) == pytest.approx(gxa, rel=1e-12) and 0.5 < gxa < 0.9
+    assert E.fx(p, k, a, fz) == pytest.approx(gxa * E.fx0(p, k, fz), rel=1e-12)
+    # Mz at kappa = 0 (no SSZ) is the pure Mz0 to the bit; under kappa the trail's slip angle grows (4.E77)
+    assert np.array_equal(E.mz(SET, 0.0 * a, a, fz), E.mz0(SET, a, fz))
+    # (the moment falls with kappa: the trail's equivalent slip angle grows and F'y falls)
+    assert abs(E.mz(SET, k, -a, fz)) < abs(E.mz0(SET, -a, fz))
+    # the lever of Fx (4.E76): s = R0 SSZ1 with SSZ2 = 0 adds s Fx
+    d = E.mz(dict(p, SSZ1=0.01), k, -a, fz) - E.mz(p, k, -a, fz)
+    assert d == pytest.approx(0.01 * SET["UNLOADED_RADIUS"] * E.fx(p, k, -a, fz), rel=1e-12)
+    byk = 8.0 * np.cos(np.arctan(3.0 * np.tan(a)))
+    gyk = np.cos(0.9 * np.arctan(byk * k))
+    assert E.gyk(p, k, a, fz)[0] == pytest.approx(gyk, rel=1e-12) and 0.8 < gyk < 0.99
+    assert E.fy(p, k, a, fz) == pytest.approx(gyk * E.fy0(p, a, fz), rel=1e-12)
+    assert E.gxa(p, k, 0.0, fz) == 1.0 and E.gyk(p, 0.0, a, fz)[0] == 1.0      # pure slip: no weighting
+    # the friction ellipse's shape: the weighting falls with the other slip, evenly
+    assert E.gyk(p, 0.1, a, fz)[0] < gyk and E.gyk(p, -k, a, fz)[0] == pytest.approx(gyk, rel=1e-12)
+    kk, aa = np.linspace(-0.2, 0.2, 9), np.radians(np.linspace(-10, 10, 9))
+    assert np.array_equal(E.fx(SET, kk, aa, fz), E.fx0(SET, kk, fz))
+    assert np.array_equal(E.fy(SET, kk, aa, fz), E.fy0(SET, aa, fz))
+
+
+def test_the_fit_recovers_known_combined_slip_coefficients():
+    """Combined-slip data (kappa at four slip angles of both signs, two loads) from SET
+    with COMBINED: the pure-slip fit first, then the weightings, which come back to 1e-5;
+    without combined-slip points the fit writes none (the file's weighting stays 1)."""
+    p = dict(SET, **COMBINED)
+    d0 = _synthetic(p, loads=(3000.0, 4500.0))
+    K, A, F = (x.ravel() for x in np.meshgrid(np.linspace(-0.2, 0.2, 9), np.radians([-6.0, -2.0, 3.0, 8.0]),
+                                              (3000.0, 4500.0)))
+    d = SlipData(d0.kappa, d0.fz_x, d0.gamma_x, d0.fx, d0.alpha, d0.fz_y, d0.gamma_y, d0.fy, d0.mz,
+                 kappa_c=K, alpha_c=A, fz_c=F, fx_c=E.fx(p, K, A, F), fy_c=E.fy(p, K, A, F), mz_c=E.mz(p, K, A, F))
+    f = fit(d, 4500.0, 0.32, 2.2e5)
+    assert set(f.fitted["Fx combined"]) == {"RBX1", "RCX1", "RBX2", "REX1", "RHX1"}
+    assert set(f.fitted["Fy combined"]) == {"RBY1", "RCY1", "RBY2", "REY1", "RHY1", "RBY3"}
+    assert set(f.fitted["Mz combined"]) == {"SSZ1", "SSZ2"}
+    for ch in ("Fx combined", "Fy combined", "Mz combined"):
+        for n in f.fitted[ch]:
+            assert f.params[n] == pytest.approx(p.get(n, 0.0), rel=1e-5, abs=1e-6), n
+    assert f.worst() < 1e-6
+    assert not any(n.startswith("R") for n in fit(d0, 4500.0, 0.32, 2.2e5).params)
+
+
 def test_write_and_read_back_round_trip(tmp_path):
     path = tmp_path / "t.tir"
     header = ["tire: test", "git commit: abc"]
@@ -143,6 +200,13 @@ def test_write_and_read_back_round_trip(tmp_path):
     assert np.allclose(mf.fx0(k, fz), E.fx0(SET, k, fz), rtol=1e-9)
     assert np.allclose(mf.fy0(a, fz, 0.03), E.fy0(SET, a, fz, 0.03), rtol=1e-9)
     assert np.allclose(mf.mz0(a, fz, 0.03), E.mz0(SET, a, fz, 0.03), rtol=1e-9)
+    # the combined-slip coefficients are written and read back, and evaluated by the reader
+    write_tir(path, dict(SET, **COMBINED), header)
+    mf, p = MagicFormula(path), dict(SET, **COMBINED)
+    assert read_tir(path)["LATERAL_COEFFICIENTS"]["RBY1"] == 7.5
+    assert np.allclose(mf.fx(k, a, fz), E.fx(p, k, a, fz), rtol=1e-9)
+    assert np.allclose(mf.fy(k, a, fz), E.fy(p, k, a, fz), rtol=1e-9)
+    assert np.allclose(mf.mz(k, a, fz), E.mz(p, k, a, fz), rtol=1e-9)
 
 
 def test_the_reader_takes_the_usual_file_forms_and_names_bad_lines(tmp_path):
@@ -167,6 +231,8 @@ def test_the_reader_takes_the_usual_file_forms_and_names_bad_lines(tmp_path):
 
 # -- the issue's test: the written file against the rig ------------------------------------
 LOADS = (3500.0, 5000.0)
+#: the combined-slip points: the kappa sweep at this slip angle [deg]
+COMBINED_ALPHA = 2.5
 
 
 @pytest.fixture(scope="module")
@@ -175,7 +241,8 @@ def fitted(tmp_path_factory):
     out = tmp_path_factory.mktemp("mf")
     rc = main(["mf-fit", "--tire", "paper", "--mesh", "24x6", "--dt", "4e-4", "--loads", ",".join(f"{f:g}" for f in LOADS),
                "--kappas=-0.05,-0.02,0,0.02,0.05", "--alphas=-4,-2.5,-1,1,2.5,4", "--gammas=-3,3",
-               "--distance", "1.2", "--max-distance", "2.4", "--fnomin", "4000", "--no-plots", "--out", str(out)])
+               "--distance", "1.2", "--max-distance", "2.4", "--fnomin", "4000", f"--combined-alphas={COMBINED_ALPHA}",
+               "--combined-kappas=-0.05,-0.02,0.02,0.05", "--no-plots", "--out", str(out)])
     assert rc == 0
     doc = json.loads((out / "rig.json").read_text())["results"]["flat_track"]
     tir = next(out.glob("*.tir"))
@@ -210,6 +277,22 @@ def test_the_written_file_gives_the_rigs_forces_within_5_percent_of_the_peaks(fi
             assert err < 0.05, f"{name} at {load:g} N off by {err * 100:.1f} % of its peak {peak:.1f}"
             checked += len(rig)
     assert checked >= 30
+    # combined slip (issue 17 point 1): the file's Fx = Gxa Fx0 and Fy = Gyk Fy0 at the rig's kappa at fixed alpha
+    comb = [p for p in pts if p["kappa"] != 0 and p["alpha [deg]"] != 0]
+    assert len(comb) >= 6
+    for load in LOADS:
+        at = [p for p in comb if p["Fz target [N]"] == load]
+        k, a_iso, fz = (np.array([p["kappa"] for p in at]), -np.radians([p["alpha [deg]"] for p in at]),
+                        np.array([p["Fz [N]"] for p in at]))
+        for name, model in (("Fx [N]", mf.fx(k, a_iso, fz)), ("Fy [N]", mf.fy(k, a_iso, fz))):
+            rig = np.array([p[name] for p in at])
+            err = np.abs(model - rig).max() / np.abs(rig).max()
+            print(f"{name} combined at {load:g} N: {len(rig)} points, largest miss {err * 100:.2f} %")
+            assert err < 0.05, f"{name} combined at {load:g} N off by {err * 100:.1f} %"
+        # and the weighting is what makes it so: the pure-slip formula misses Fy under combined slip
+        fy_rig = np.array([p["Fy [N]"] for p in at])
+        assert np.abs(mf.fy0(a_iso, fz) - fy_rig).max() > np.abs(mf.fy(k, a_iso, fz) - fy_rig).max()
+    assert mf.params["RBX1"] > 0 and mf.params["RBY1"] > 0
     # the file's signs are ISO's: Ky < 0, a restoring Mz for alpha_ISO > 0, the trail > 0
     assert mf.params["PKY1"] < 0 and mf.mz0(0.02, 4000.0) > 0 and mf.params["QDZ1"] > 0
 
@@ -222,7 +305,7 @@ def test_the_file_names_its_source_and_the_fit_report_its_residuals(fitted):
         assert what in text, what
     rep = json.loads((out / "mf_fit.json").read_text())
     back = rep["the written file read back, at the rig's points [% of peak]"]
-    assert set(back) == {"Fx", "Fy", "Mz"}
+    assert set(back) == {"Fx", "Fy", "Mz", "Fx combined", "Fy combined", "Mz combined"}
     for ch in back.values():
         assert set(ch) == {f"{f:g}" for f in LOADS} or set(ch) == {str(f) for f in LOADS}
         assert all(v["max [% of peak]"] < 5.0 for v in ch.values())
@@ -235,5 +318,5 @@ def test_the_file_names_its_source_and_the_fit_report_its_residuals(fitted):
         assert refit[n] == pytest.approx(written[n], rel=1e-8, abs=1e-12), n
     assert main(["mf-fit", "--from", str(out.parent / "nothing"), "--out", str(again)]) == 2
     data = from_flat_track(doc["points"])
-    assert data.kappa.size + data.alpha.size == sum(p["settled"] for p in doc["points"]) + sum(
+    assert data.kappa.size + data.alpha.size + data.kappa_c.size == sum(p["settled"] for p in doc["points"]) + sum(
         p["settled"] for p in doc["points"] if p["kappa"] == p["alpha [deg]"] == p["gamma [deg]"] == 0)

@@ -23,10 +23,17 @@ order of :data:`PRIORITY` (the slip stiffness, the peak, the shape, the load dep
 of the stiffness and the peak, then the shifts and the rest); the fit says which
 (``MFFit.fitted``).
 
+4. with combined-slip points (kappa at a fixed alpha), on the fitted pure slip: the
+   weighting Gxa of Fx (RBX1, RCX1, RBX2, REX1; RHX1 with slip angles of both signs) and
+   Gyk of Fy (RBY1, RCY1, RBY2, REY1, RHY1; RBY3 with both signs), 4.E50-4.E65; then
+   the lever of Fx in Mz, SSZ1-2 (4.E76), Mz at the equivalent slip angles (4.E71-4.E78).
+
 Not fitted (0): the camber terms that need cornering and camber together (PDY3, PEY3-5,
 PKY3, PKY5, PVY3-4, QBZ5-6, QDZ3-4, QEZ3-5, QHZ3-4), PDX3, PEX3, QBZ3, QBZ9-10
 (with Br = 0 the residual moment is Dr, constant in alpha: the default tire's is
-about zero), the pressure terms (one pressure: INFLPRES = NOMPRES), combined slip.
+about zero), the pressure terms (one pressure: INFLPRES = NOMPRES); of combined slip
+RBX3, REX2, RBY4, REY2, RHY2, the kappa-induced side force RVY1-6 and the camber terms
+SSZ3-4.
 At alpha = 0 the camber thrust of MF 6.1 is ``Kyg0 gamma`` to first order whatever
 PVY3 is (4.E27-4.E29), so PVY3 is left at 0 and PKY6 carries it.
 """
@@ -51,7 +58,18 @@ BOUNDS = {
     "QHZ1": (0.0, -0.05, 0.05), "QDZ6": (0.0, -0.1, 0.1), "QBZ2": (0.0, -40.0, 40.0), "QDZ2": (0.0, -0.5, 0.5),
     "QEZ2": (0.0, -20.0, 20.0), "QHZ2": (0.0, -0.05, 0.05), "QDZ7": (0.0, -0.1, 0.1),
     "QDZ8": (0.0, -5.0, 5.0), "QDZ9": (0.0, -5.0, 5.0), "QDZ10": (0.0, -20.0, 20.0), "QDZ11": (0.0, -20.0, 20.0),
+    # combined slip (4.E50-4.E65), started at the TNO 205/60 R15 sample file's magnitudes (RBX1 13, RBX2 9.7,
+    # RCX1 1.0, RBY1 10.6, RBY2 7.9, RCY1 1.05; the file real_tires.md names as a source)
+    "RBX1": (13.0, 0.0, 100.0), "RBX2": (9.7, -50.0, 50.0), "RCX1": (1.0, 0.3, 2.0), "REX1": (0.0, -10.0, 1.0),
+    "RHX1": (0.0, -0.05, 0.05),
+    "RBY1": (10.6, 0.0, 100.0), "RBY2": (7.9, -50.0, 50.0), "RBY3": (0.0, -0.2, 0.2), "RCY1": (1.05, 0.3, 2.0),
+    "REY1": (0.0, -10.0, 1.0), "RHY1": (0.0, -0.05, 0.05),
+    "SSZ1": (0.0, -0.2, 0.2), "SSZ2": (0.0, -0.5, 0.5),
 }
+
+
+#: the combined-slip coefficients the fit can take (absent, i.e. 0, without combined-slip points)
+COMBINED = ("RBX1", "RBX2", "RCX1", "REX1", "RHX1", "RBY1", "RBY2", "RBY3", "RCY1", "REY1", "RHY1", "SSZ1", "SSZ2")
 
 
 @dataclass
@@ -68,6 +86,15 @@ class SlipData:
     mz: np.ndarray = field(default_factory=lambda: np.zeros(0))
     load_x: np.ndarray = field(default_factory=lambda: np.zeros(0))      # target load of each point (its group) [N]
     load_y: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # combined slip: kappa != 0 at alpha != 0 (Fx, Fy and Mz of each point)
+    kappa_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    alpha_c: np.ndarray = field(default_factory=lambda: np.zeros(0))    # alpha_ISO [rad]
+    fz_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gamma_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fx_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fy_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mz_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    load_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self):
         for k in self.__dataclass_fields__:
@@ -76,15 +103,20 @@ class SlipData:
             self.load_x = self.fz_x.copy()
         if self.load_y.size != self.alpha.size:
             self.load_y = self.fz_y.copy()
+        if self.load_c.size != self.kappa_c.size:
+            self.load_c = self.fz_c.copy()
+        if self.gamma_c.size != self.kappa_c.size:
+            self.gamma_c = np.zeros(self.kappa_c.size)
         for name, cols in (("longitudinal", ("kappa", "fz_x", "gamma_x", "fx")),
-                           ("lateral", ("alpha", "fz_y", "gamma_y", "fy", "mz"))):
+                           ("lateral", ("alpha", "fz_y", "gamma_y", "fy", "mz")),
+                           ("combined", ("kappa_c", "alpha_c", "fz_c", "gamma_c", "fx_c", "fy_c", "mz_c"))):
             n = {getattr(self, c).size for c in cols}
             if len(n) != 1:
                 raise E.MFError(f"the {name} columns {cols} differ in length: {[getattr(self, c).size for c in cols]}")
             for c in cols:
                 if not np.all(np.isfinite(getattr(self, c))):
                     raise E.MFError(f"the {name} column {c} has values that are not finite")
-        if np.any(self.fz_x <= 0) or np.any(self.fz_y <= 0):
+        if np.any(self.fz_x <= 0) or np.any(self.fz_y <= 0) or np.any(self.fz_c <= 0):
             raise E.MFError("every point needs a load Fz > 0")
 
 
@@ -92,11 +124,12 @@ def from_flat_track(rows, settled_only=True):
     """SlipData from the flat track's point rows (:meth:`FlatPoint.row
     <tire_core.rig.flattrack.FlatPoint.row>`, or the ``points`` of its JSON): the kappa
     sweep's points (alpha = 0) for Fx, the alpha and gamma sweeps' (kappa = 0) for Fy and
-    Mz, alpha turned into the ISO convention.  Points that did not settle are left out
-    unless ``settled_only`` is False."""
-    x, y = [], []
+    Mz, the combined-slip points (kappa != 0 at alpha != 0) for the combined fit, alpha
+    turned into the ISO convention.  Points that did not settle are left out unless
+    ``settled_only`` is False; points that failed (their ``error``) always."""
+    x, y, c = [], [], []
     for r in rows:
-        if settled_only and not r["settled"]:
+        if r.get("error") or (settled_only and not r["settled"]):
             continue
         a, g = np.radians(r["alpha [deg]"]), np.radians(r["gamma [deg]"])
         if a == 0 and g == 0:
@@ -104,8 +137,12 @@ def from_flat_track(rows, settled_only=True):
         if r["kappa"] == 0:
             a_iso, fy, mz = E.from_lateral(a, r["Fy [N]"], r["Mz [N m]"])
             y.append((float(a_iso), r["Fz [N]"], g, float(fy), float(mz), r["Fz target [N]"]))
-    x, y = np.array(x, float).reshape(-1, 5), np.array(y, float).reshape(-1, 6)
-    return SlipData(x[:, 0], x[:, 1], x[:, 2], x[:, 3], y[:, 0], y[:, 1], y[:, 2], y[:, 3], y[:, 4], x[:, 4], y[:, 5])
+        if r["kappa"] != 0 and a != 0:
+            a_iso, fy, mz = E.from_lateral(a, r["Fy [N]"], r["Mz [N m]"])
+            c.append((r["kappa"], float(a_iso), r["Fz [N]"], g, r["Fx [N]"], float(fy), float(mz), r["Fz target [N]"]))
+    x, y, c = np.array(x, float).reshape(-1, 5), np.array(y, float).reshape(-1, 6), np.array(c, float).reshape(-1, 8)
+    return SlipData(x[:, 0], x[:, 1], x[:, 2], x[:, 3], y[:, 0], y[:, 1], y[:, 2], y[:, 3], y[:, 4], x[:, 4], y[:, 5],
+                    *c.T)
 
 
 @dataclass
@@ -141,7 +178,8 @@ PRIORITY = ("PKX1", "PDX1", "PCX1", "PEX1", "PKX2", "PDX2", "PVX1", "PHX1", "PEX
             "PKY1", "PDY1", "PCY1", "PEY1", "PKY6", "PKY2", "PDY2", "PVY1", "PHY1", "PEY2", "PKY7", "PVY2", "PHY2",
             "PKY4",
             "QDZ1", "QBZ1", "QCZ1", "QEZ1", "QDZ8", "QDZ2", "QBZ2", "QHZ1", "QDZ6", "QEZ2", "QDZ9", "QDZ10", "QHZ2",
-            "QDZ7", "QDZ11")
+            "QDZ7", "QDZ11",
+            "RBX1", "RCX1", "RBX2", "REX1", "RHX1", "RBY1", "RCY1", "RBY2", "REY1", "RHY1", "RBY3", "SSZ1", "SSZ2")
 
 
 def _select(names, n_points, fix):
@@ -204,7 +242,8 @@ def fit(data, fnomin, unloaded_radius, pressure, speed=10.0, mu=1.0, fix=None):
     params = {"FNOMIN": float(fnomin), "UNLOADED_RADIUS": float(unloaded_radius), "INFLPRES": float(pressure),
               "NOMPRES": float(pressure), "LONGVL": float(speed)}
     for n, (v, _, _) in BOUNDS.items():
-        params[n] = 0.0 if v is None else v
+        if n not in COMBINED:           # those stay absent (0: no weighting) without combined-slip points
+            params[n] = 0.0 if v is None else v
     fitted, report, cost = {}, {}, {}
     d = data
     if d.kappa.size:
@@ -263,16 +302,37 @@ def fit(data, fnomin, unloaded_radius, pressure, speed=10.0, mu=1.0, fix=None):
                                        1e-3, 0.4))
         _fit_channel("Mz", lambda p: E.mz0(p, d.alpha, d.fz_y, d.gamma_y),
                      _select(names, d.alpha.size, fix), params, fix, d.mz, d.load_y, fitted, cost, report)
+    if d.kappa_c.size:
+        _fit_combined(d, params, fix, fitted, cost, report)
     ranges = {}
     if d.kappa.size:
         ranges.update(KPUMIN=float(d.kappa.min()), KPUMAX=float(d.kappa.max()))
     if d.alpha.size:
         ranges.update(ALPMIN=float(d.alpha.min()), ALPMAX=float(d.alpha.max()),
                       CAMMIN=float(d.gamma_y.min()), CAMMAX=float(d.gamma_y.max()))
-    fzs = np.concatenate([d.fz_x, d.fz_y])
+    fzs = np.concatenate([d.fz_x, d.fz_y, d.fz_c])
     if fzs.size:
         ranges.update(FZMIN=float(fzs.min()), FZMAX=float(fzs.max()))
     return MFFit(params, fitted, report, ranges, cost)
+
+
+def _fit_combined(d, params, fix, fitted, cost, report):
+    """The combined-slip weightings on the fitted pure slip (4.E50-4.E65): Gxa (RBX1,
+    RCX1, RBX2, REX1; RHX1 with slip angles of both signs) to Fx and Gyk (RBY1, RCY1,
+    RBY2, REY1, RHY1; RBY3 with both signs) to Fy of the combined points; then the lever
+    of Fx in the aligning moment (SSZ1, SSZ2, 4.E76) to their Mz."""
+    for n in COMBINED:
+        if n not in params:
+            params[n] = BOUNDS[n][0]
+    both = np.unique(np.sign(d.alpha_c)).size > 1
+    names = ["RBX1", "RCX1", "RBX2", "REX1"] + (["RHX1"] if both else [])
+    _fit_channel("Fx combined", lambda p: E.fx(p, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c),
+                 _select(names, d.kappa_c.size, fix), params, fix, d.fx_c, d.load_c, fitted, cost, report)
+    names = ["RBY1", "RCY1", "RBY2", "REY1", "RHY1"] + (["RBY3"] if both else [])
+    _fit_channel("Fy combined", lambda p: E.fy(p, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c),
+                 _select(names, d.kappa_c.size, fix), params, fix, d.fy_c, d.load_c, fitted, cost, report)
+    _fit_channel("Mz combined", lambda p: E.mz(p, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c),
+                 _select(["SSZ1", "SSZ2"], d.kappa_c.size, fix), params, fix, d.mz_c, d.load_c, fitted, cost, report)
 
 
 def residuals(params, data):
@@ -286,4 +346,8 @@ def residuals(params, data):
     if d.alpha.size:
         out["Fy"] = _report(lambda q: E.fy0(q, d.alpha, d.fz_y, d.gamma_y), p, d.fy, d.load_y)
         out["Mz"] = _report(lambda q: E.mz0(q, d.alpha, d.fz_y, d.gamma_y), p, d.mz, d.load_y)
+    if d.kappa_c.size:
+        out["Fx combined"] = _report(lambda q: E.fx(q, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c), p, d.fx_c, d.load_c)
+        out["Fy combined"] = _report(lambda q: E.fy(q, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c), p, d.fy_c, d.load_c)
+        out["Mz combined"] = _report(lambda q: E.mz(q, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c), p, d.mz_c, d.load_c)
     return out

@@ -35,7 +35,7 @@ def write_flat_track_tir(path, doc, mf, extra_header=()):
     resid = "; ".join(f"{ch} {per_load(loads)}" for ch, loads in mf.report.items())
     extra = [f"fitted coefficients (the others 0, the scalings 1): {fitted}",
              f"residuals of the fit (% of each load's peak): {resid}",
-             "pure slip only: the combined-slip, overturning and rolling coefficients are not fitted (0)",
+             _combined_note(mf),
              *extra_header]
     header = source_header(None, tire.get("mesh [around x across]", doc.get("mesh [around x across]")), settings,
                            extra)
@@ -53,6 +53,15 @@ def write_flat_track_tir(path, doc, mf, extra_header=()):
     inertia = {"MASS": tire["mass [kg]"]} if "mass [kg]" in tire else None
     comments = {n: "fitted" for names in mf.fitted.values() for n in names}
     return write_tir(path, mf.params, header, dim, mf.ranges, vertical, inertia, comments=comments)
+
+
+def _combined_note(mf):
+    names = mf.fitted.get("Fx combined", []) + mf.fitted.get("Fy combined", []) + mf.fitted.get("Mz combined", [])
+    if not names:
+        return "pure slip only: the combined-slip, overturning and rolling coefficients are not fitted (0)"
+    return (f"combined slip: {' '.join(names)} fitted to kappa sweeps at fixed slip angles (Fx, Fy, Mz); the other "
+            f"combined-slip coefficients (the kappa-induced side force RVY*, the camber terms), the overturning and "
+            f"rolling coefficients are not fitted (0)")
 
 
 __all__ = ["fit_flat_track", "write_flat_track_tir", "residuals"]

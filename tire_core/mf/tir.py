@@ -213,9 +213,10 @@ def parameters(doc):
 
 
 class MagicFormula:
-    """The pure-slip Magic Formula of a .tir file (or a parameter dict), in its own (the
-    file's) sign convention: ``fx0(kappa, fz, gamma)``, ``fy0(alpha, fz, gamma)``,
-    ``mz0(alpha, fz, gamma)`` (:mod:`.equations`)."""
+    """The Magic Formula of a .tir file (or a parameter dict), in its own (the file's)
+    sign convention: pure slip ``fx0(kappa, fz, gamma)``, ``fy0(alpha, fz, gamma)``,
+    ``mz0(alpha, fz, gamma)``, and the combined-slip forces ``fx(kappa, alpha, fz,
+    gamma)``, ``fy(kappa, alpha, fz, gamma)`` (:mod:`.equations`)."""
 
     def __init__(self, source):
         if isinstance(source, dict):
@@ -237,6 +238,18 @@ class MagicFormula:
 
     def mz0(self, alpha, fz, gamma=0.0):
         return E.mz0(self.params, alpha, fz, gamma)
+
+    def fx(self, kappa, alpha, fz, gamma=0.0):
+        """Fx under combined slip (4.E50): Gxa Fx0."""
+        return E.fx(self.params, kappa, alpha, fz, gamma)
+
+    def fy(self, kappa, alpha, fz, gamma=0.0):
+        """Fy under combined slip (4.E58): Gyk Fy0 + SVyk."""
+        return E.fy(self.params, kappa, alpha, fz, gamma)
+
+    def mz(self, kappa, alpha, fz, gamma=0.0):
+        """Mz under combined slip (4.E71)."""
+        return E.mz(self.params, kappa, alpha, fz, gamma)
 
 
 def source_header(tire=None, mesh=None, settings=None, extra=()):
