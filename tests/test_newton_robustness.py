@@ -294,3 +294,16 @@ def test_static_residual_returns_its_round_off_instead_of_keeping_it():
     out = solver.residual(State.reference(model), 1.0)
     assert len(out) == 6 and out[5] >= 0.0
     assert not hasattr(solver, "noise")
+
+
+def test_a_residual_that_jumped_up_is_no_round_off_floor():
+    """The floor test: a stall (the residual not halved) after a correction of round-off
+    size.  A residual that jumped far above the least of the iteration is not a stall but
+    a discontinuity (the pressure correction's amplified round-off once made a dropped
+    tire's residual jump from 3.6e-7 to 59 N between iterates 1.3e-14 m apart, and it was
+    accepted as converged)."""
+    tiny = newton.FLOOR_ULPS * newton.EPS * 0.3
+    assert newton.at_round_off_floor([126.0, 3.6e-7, 3.4e-7], tiny, 0.3)            # a stall
+    assert not newton.at_round_off_floor([126.0, 3.6e-7, 58.9], tiny, 0.3)          # a jump
+    assert not newton.at_round_off_floor([126.0, 3.6e-7, 3.4e-7], 10 * tiny, 0.3)   # still moving
+    assert newton.at_round_off_floor([1e-3, 4e-7, 3.8e-6], tiny, 0.3)               # within FLOOR_RISE

@@ -76,6 +76,44 @@ def test_pressure_step_force_stays_bounded_for_round_off_sized_steps(rng):
     assert np.isclose(float(np.sum(f[:, :3] * (X1 - Xr))), 2.5e5 * dV, rtol=1e-10)
 
 
+@pytest.mark.parametrize("noise_force, bounded", [(None, True), (np.inf, False)])
+def test_pressure_step_force_is_continuous_for_a_nearly_rigid_step(rng, monkeypatch, noise_force, bounded):
+    """A rigid step (the cavity translated and turned, as a rolling tire's is) with a
+    non-rigid part of 1e-14 to 1e-11 m: the non-rigid part |q| -> 0 while the miss p dV -
+    f.Delta stays round-off, and miss / |q| amplified it: between Newton iterates 6e-14 m
+    apart the residual of a dropped tire jumped from 6e-7 to 87 N, and Newton accepted that
+    as its round-off floor (a momentum balance 10 times off its tolerance, on an AMD CPU
+    and not on the Xeon before).  The capped correction (pressure.NOISE_FORCE) keeps the
+    force within 1e-10 of p V^(2/3) of the midpoint force there; with the cap off
+    (NOISE_FORCE = inf, the old correction) it is not."""
+    from tire_core import pressure as pmod
+    from tire_core.rotation import quat_from_rotvec, quat_to_matrix
+    if noise_force is not None:
+        monkeypatch.setattr(pmod, "NOISE_FORCE", noise_force)
+    X, c = sphere(0.3, 4)
+    model = ShellModel(X, c, Section(0.01, Isotropic(1e6, 0.3)))
+    Xr, D, _ = random_state(model, rng, pos_amp=0.02)
+    Xr = Xr + [20.0, 0.0, 0.3]          # 20 m down the road: V's terms cancel to a small sum
+    p = 2.5e5
+    pr = Pressure(model, p)
+    R = quat_to_matrix(quat_from_rotvec([0.0, 6e-3, 0.0]))
+    cm = Xr.mean(axis=0)
+    X1r = (Xr - cm) @ R.T + cm + [1e-3, 0.0, -1e-4]
+    scale = p * enclosed_volume(Xr, c) ** (2.0 / 3.0)
+    jumps = []
+    for size in (1e-14, 1e-13, 1e-12, 1e-11):
+        q = size * rng.normal(size=Xr.shape)
+        f = pr.force_step(model, Xr, D, X1r + q, D, 1.0, 1e-4)
+        f_mid = pr.force(model, 0.5 * (Xr + X1r + q), D, 1.0)
+        jumps.append(np.abs(f - f_mid)[:, :3].max() / scale)
+    assert (max(jumps) < 1e-9) == bounded, jumps
+    # a real deformation still gets the exact discrete gradient: f . Delta = p (V1 - V0)
+    X1 = X1r + 1e-4 * rng.normal(size=Xr.shape)
+    f = pr.force_step(model, Xr, D, X1, D, 1.0, 1e-4)
+    dV = enclosed_volume(X1, c) - enclosed_volume(Xr, c)
+    assert np.isclose(float(np.sum(f[:, :3] * (X1 - Xr))), p * dV, rtol=1e-10)
+
+
 def test_enclosed_volume_of_sphere_converges():
     """The inscribed bilinear surface misses the sphere's volume at second order."""
     ns = np.array([4, 8, 16])

@@ -33,6 +33,11 @@ from .director import update_directors
 #: corrections of 1-3 ulps of its 25 m coordinates; quadratic convergence from a
 #: correction of 1e3 ulps would reach 1e-26 of the coordinates in one more iteration)
 FLOOR_ULPS = 1e3
+#: a residual more than this many times the least of the iteration is no floor, however
+#: small the correction that led to it: the residual jumped (a pressure correction that
+#: amplified round-off made a dropped tire's residual jump from 4e-7 to 59 N between
+#: iterates 1e-14 m apart, and that was accepted as converged)
+FLOOR_RISE = 10.0
 EPS = float(np.finfo(float).eps)
 
 # why Newton stopped (NewtonResult.status)
@@ -65,9 +70,12 @@ def at_round_off_floor(residuals, correction, coordinates):
     coordinates : float
         Magnitude of the coordinates [m] (the largest |X| and the model size): their
         unit in the last place sets what a correction can still change.
+
+    A residual above :data:`FLOOR_RISE` times the least one of the iteration is not at
+    the floor.
     """
     return (len(residuals) >= 2 and residuals[-1] > 0.5 * residuals[-2]
-            and correction <= FLOOR_ULPS * EPS * coordinates)
+            and correction <= FLOOR_ULPS * EPS * coordinates and residuals[-1] <= FLOOR_RISE * min(residuals))
 
 
 def floor_note(rn, scale, correction):

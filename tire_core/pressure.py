@@ -20,6 +20,11 @@ from .errors import ModelError
 from .loads import Load
 from .shape import XI_GAUSS, shape
 
+#: the largest force that the round-off of the discrete gradient's correction may put on
+#: the nodes, as a fraction of the pressure's force scale p V^(2/3) (about 2e4 N for a
+#: passenger tire at 2.5 bar; 1e-10 of it is 2e-6 N, far below any Newton tolerance of
+#: the rim force): see :meth:`Pressure.force_step`
+NOISE_FORCE = 1e-10
 _GN = np.array([shape(*x)[0] for x in XI_GAUSS])     # (4 gp, 4 nodes)
 _GD1 = np.array([shape(*x)[1] for x in XI_GAUSS])
 _GD2 = np.array([shape(*x)[2] for x in XI_GAUSS])
@@ -194,13 +199,22 @@ class Pressure(Load):
         # below the round-off of p (V1 - V0) and of f . Delta the miss is noise, and
         # dividing it by |Delta|^2 would amplify it without bound as Delta -> 0
         eps = np.finfo(float).eps
-        if abs(miss) <= 8.0 * eps * (abs(p) * (abs(V1) + abs(V0)) + work_abs):
+        noise = 8.0 * eps * (abs(p) * (abs(V1) + abs(V0)) + work_abs)
+        if abs(miss) <= noise:
             return f6
         # rigid motions at the midpoint: 3 translations, 3 rotations about the centroid.
         # About the centroid the two sets are orthogonal, so the projection is the mean
         # translation plus the rotation omega x r with J omega = sum r x d (J the
-        # point-inertia tensor of the nodes)
-        _add_nonrigid_correction(0.5 * (X0 + X1), X1 - X0, self._nodes, miss, f6)
+        # point-inertia tensor of the nodes).  The correction miss q / (|q|^2 + delta^2),
+        # q that part of Delta: where the motion is nearly rigid, |q| -> 0, the miss is
+        # round-off of the size of ``noise`` and miss / |q| would amplify it without bound
+        # (a residual that jumped from 6e-7 to 87 N between iterates 6e-14 m apart, a
+        # Newton step accepted there, on one CPU and not another).  delta caps that at
+        # NOISE_FORCE of the pressure's force p V^(2/3): noise / (2 delta).  Then
+        # f . Delta = p (V1 - V0) - miss delta^2 / (|q|^2 + delta^2), a shortfall that is
+        # a fraction delta^2 / |q|^2 of a third-order term
+        delta = noise / (2.0 * NOISE_FORCE * abs(p) * abs(0.5 * (V0 + V1)) ** (2.0 / 3.0))
+        _add_nonrigid_correction(0.5 * (X0 + X1), X1 - X0, self._nodes, miss, delta * delta, f6)
         return f6
 
 
@@ -255,10 +269,10 @@ def _pressure_step(X0, X1, quads, p, GN, GD1, GD2, f6):
 
 
 @njit(cache=True)
-def _add_nonrigid_correction(Xm, Dx, nodes, miss, f6):
-    """Add ``miss/|p|^2 p`` to the forces of ``nodes``, p the part of the increment Dx
-    orthogonal to the rigid motions at Xm (see :meth:`Pressure.force_step`); nothing when
-    the increment is rigid to round-off."""
+def _add_nonrigid_correction(Xm, Dx, nodes, miss, delta2, f6):
+    """Add ``miss/(|p|^2 + delta2) p`` to the forces of ``nodes``, p the part of the
+    increment Dx orthogonal to the rigid motions at Xm (see :meth:`Pressure.force_step`);
+    nothing when the increment is rigid to round-off."""
     k = nodes.size
     c = np.zeros(3)
     dmean = np.zeros(3)
@@ -300,7 +314,7 @@ def _add_nonrigid_correction(Xm, Dx, nodes, miss, f6):
         pd[i, 2] = Dx[n, 2] - dmean[2] - (om[0] * r1 - om[1] * r0)
         nrm2 += pd[i, 0] ** 2 + pd[i, 1] ** 2 + pd[i, 2] ** 2
     if nrm2 > 1e-24 * max(dd, 1e-300):
-        s = miss / nrm2
+        s = miss / (nrm2 + delta2)
         for i in range(k):
             for a in range(3):
                 f6[nodes[i], a] += s * pd[i, a]
