@@ -38,14 +38,17 @@ What it measures
     ``--spin free`` makes the rig what a drum or plank rig is: the wheel spins on its
     bearing with the spin inertia I_w of rim, hub and brake (default the quarter car's,
     cosim.vehicle.QuarterCar.spin_inertia, 0.6 kg m^2; the tire's own inertia is in
-    the model), driven by the tire: the master integrates I_w d(omega)/dt = M_y, the
-    FMU's rim.moment.y, over each (sub)step by semi-implicit Euler (omega from the
-    moment at the step's end, then the angle with the new omega) and feeds the angle
-    and rim.ang_vel.y back as inputs.  It starts at the prescribed spin; give a run-in
-    long enough for the spin to settle to free rolling (the Fx variation over the
-    run-in's last 5 ms is printed).  A mesh's own rolling radius then sets its spin,
-    instead of becoming a slip, so the Fx compared is the cleat's response of a free
-    rolling tire.
+    the model), driven by the tire, inside the FMU: ``rim.spin = free`` and
+    ``rim.spin_inertia`` = I_w; the master holds the wheel carrier (no spin in its
+    inputs after the start) and reads ``rim.spin_rate``.  It starts at the prescribed
+    spin; give a run-in long enough for the spin to settle to free rolling (the Fx
+    variation over the run-in's last 5 ms is printed).  A mesh's own rolling radius
+    then sets its spin, instead of becoming a slip, so the Fx compared is the cleat's
+    response of a free rolling tire.  ``--spin master`` integrates the same spin in
+    the master instead, I_w d(omega)/dt = M_y from the FMU's rim.moment.y over each
+    (sub)step by semi-implicit Euler, feeding the angle and rim.ang_vel.y back: an
+    explicit coupling, which diverges on the calibrated tire at 1 ms steps with
+    I_w 0.6 kg m^2 (tests/test_force_element_spin.py).
 
     For each setting: the wall time (perf_counter) and CPU time (process_time, all
     threads of this process) of the stepping loop over the window only, not the
@@ -285,7 +288,9 @@ def run_setting(unzipdir, md, spec, sc):
     res = {"spec": spec, "label": label(spec), "parameters": full_parameters(params), "comm_step": h}
     try:
         t = time.perf_counter()
-        init = s.initialize({**road_parameters(sc), **params}, start_inputs(sc, omega))
+        spin_params = ({"rim.spin": "free", "rim.spin_inertia": sc["spin_inertia"]}
+                       if sc.get("spin") == "free" else {})
+        init = s.initialize({**road_parameters(sc), **params, **spin_params}, start_inputs(sc, omega))
         res["init_wall"] = time.perf_counter() - t
         z = init["init.rim_height"]
         res.update(rim_height=z, unloaded_radius=init["tire.unloaded_radius"], static_fz=init["rim.force.z"],
@@ -302,15 +307,20 @@ def run_setting(unzipdir, md, spec, sc):
         # integrated by the master per (sub)step, semi-implicit Euler: omega from the
         # moment at the step's end, then the angle with the new omega
         wheel = {"theta": 0.0, "omega": omega}
-        free = sc.get("spin", "prescribed") == "free"
+        mode = sc.get("spin", "prescribed")
+        free = mode == "master"         # the master's own spin integration
+        inside = mode == "free"         # the FMU's free spin: the inputs hold the carrier
+        ref_rate = [s.vr["rim.spin_rate"]]
 
         def step(t0, dt, depth=0):
             """Advance over [t0, t0 + dt], halving where the FMU discards; iterations."""
             from fmpy.fmi1 import FMICallException
-            a = 0.5 * (wheel["theta"] if free else omega * t0)
-            s.s.setReal(refs_in, [v * t0, z, math.cos(a), math.sin(a), wheel["omega"]])
+            a = 0.0 if inside else 0.5 * (wheel["theta"] if free else omega * t0)
+            s.s.setReal(refs_in, [v * t0, z, math.cos(a), math.sin(a), 0.0 if inside else wheel["omega"]])
             try:
                 s.s.doStep(t0, dt)
+                if inside:
+                    wheel["omega"] = s.s.getReal(ref_rate)[0]
                 if free:
                     wheel["omega"] += dt * s.s.getReal(ref_my)[0] / sc["spin_inertia"]
                     wheel["theta"] += dt * wheel["omega"]
@@ -467,11 +477,12 @@ def parse_args(argv):
                     help="use a reference cache of another commit or scenario (its scenario wins)")
     ap.add_argument("--window", type=float, default=None,
                     help="simulated time compared and timed [s] (default: the cleat's passage, from the reference)")
-    ap.add_argument("--spin", choices=("prescribed", "free"), default="prescribed",
-                    help="the wheel's spin: prescribed at v / (R0 - d/3) of the reference, or free on its bearing "
-                         "(the master integrates I_w d(omega)/dt = M_y from that start)")
+    ap.add_argument("--spin", choices=("prescribed", "free", "master"), default="prescribed",
+                    help="the wheel's spin: prescribed at v / (R0 - d/3) of the reference; free on its bearing "
+                         "inside the FMU (rim.spin = free) from that start; or master: free, integrated by this "
+                         "master, I_w d(omega)/dt = M_y (an explicit coupling)")
     ap.add_argument("--spin-inertia", type=float, default=None,
-                    help="I_w of rim, hub and brake [kg m^2] for --spin free (default: the quarter car's)")
+                    help="I_w of rim, hub and brake [kg m^2] for --spin free or master (default: the quarter car's)")
     ap.add_argument("--run-in", type=float, default=RUN_IN, help="untimed run before the cleat meets the tread [s]")
     ap.add_argument("--speed", type=float, default=SPEED * 3.6, help="[km/h]")
     ap.add_argument("--load", type=float, default=LOAD, help="init.vertical_load [N]")
@@ -563,7 +574,8 @@ def _bench(a, work, np):
               f"{p['wall']:.0f} s: rim height {p['init.rim_height'] * 1e3:.2f} mm, unloaded radius "
               f"{p['tire.unloaded_radius'] * 1e3:.2f} mm, Fz {p['rim.force.z']:.1f} N"
               + (f"; FMU warnings: {p['warnings']}" if p["warnings"] else ""))
-    spin = (f"free spin (I_w {sc['spin_inertia']:g} kg m2) from" if sc.get("spin") == "free" else "spin")
+    spin = ({"free": f"free spin in the FMU (I_w {sc['spin_inertia']:g} kg m2) from",
+             "master": f"free spin by the master (I_w {sc['spin_inertia']:g} kg m2) from"}.get(sc.get("spin"), "spin"))
     print(f"scenario: {sc['speed'] * 3.6:.0f} km/h, fixed axle at {sc['load']:.0f} N, {spin} {sc['omega']:.4f} rad/s "
           f"(v / (R0 - d/3) of the reference: R0 {sc['reference_unloaded_radius'] * 1e3:.2f} mm, d "
           f"{sc['reference_deflection'] * 1e3:.2f} mm), cleat {sc['cleat'][0] * 1e3:g} x {sc['cleat'][1] * 1e3:g} mm "

@@ -338,9 +338,9 @@ class ShellTire(Fmi2Slave):
         try:
             if first:       # the first step compiles (or loads) the dynamics' kernels: say so
                 with _CompileClock() as clock:
-                    self.element.advance(step_size, *self._rim_inputs())
+                    self.element.advance(step_size, *self._rim_inputs(), drive_torque=self.inp["rim.drive_torque"])
             else:
-                self.element.advance(step_size, *self._rim_inputs())
+                self.element.advance(step_size, *self._rim_inputs(), drive_torque=self.inp["rim.drive_torque"])
         except ConvergenceError as exc:
             self.log(f"step discarded: {exc}", Fmi2Status.discard)
             return False
@@ -457,8 +457,12 @@ class ShellTire(Fmi2Slave):
         if rows not in (0, el.integrator.n_history):
             raise ValueError(f"the FMU state has {rows} rows of load history (tread deflections H), this model "
                              f"{el.integrator.n_history}")
+        n = el.rim.STATE_SIZE
         try:
-            copy.copy(el.rim).set_state(es.rim)      # the rim's own checks, unit quaternions included
+            # the rim's own checks, unit quaternions included (a free spin's state holds the
+            # wheel carrier's trajectory after the rim's)
+            for k in range(0, min(len(es.rim), 2 * n) if el.spin == "free" else n, n):
+                copy.copy(el.rim).set_state(es.rim[k:k + n])
         except ValueError as exc:
             raise ValueError(f"the FMU state's rim trajectory (array R) is refused: {exc}") from None
 

@@ -270,6 +270,8 @@ def test_invalid_inputs_give_fmi2error_naming_the_value(md, unzipdir, vr, first_
     ("road.type", "gravel", "road.type = 'gravel'"),
     ("contact.friction_model", "sticky", "friction model 'sticky' is not one of brush, viscous"),
     ("contact.tread_stiffness", -1.0, "tread stiffness = -1.0 must be finite and > 0"),
+    ("rim.spin", "wheel", "wheel spin 'wheel' is not one of input, free"),
+    ("rim.spin_inertia", 0.0, "spin inertia 0.0 must be a finite number > 0"),
 ])
 def test_bad_parameters_fail_initialization_with_an_error(md, unzipdir, vr, first_contact, par, value, message):
     t = Tire(md, unzipdir, vr, **{par: value})
@@ -314,4 +316,34 @@ def test_initialization_at_a_vertical_load(md, unzipdir, vr, first_contact):
     t.set(rim__pos__z=z)
     t.step(1e-3)
     assert t.get("rim.force.z")[0] == pytest.approx(4000.0, rel=1e-3)
+    t.close()
+
+
+def test_the_free_spin_runs_inside_the_fmu(md, unzipdir, vr, first_contact):
+    """rim.spin = free: the master holds the carrier's pose (no spin in its inputs) and
+    gives a drive torque; the FMU spins the wheel up in the air, reports its spin rate and
+    angle, and the spin is part of the FMU state (a rollback steps the same)."""
+    z = first_contact + 0.05             # in the air
+    t = Tire(md, unzipdir, vr, **{"rim.spin": "free", "gravity": 0.0}).init(rim__pos__z=z, rim__ang_vel__y=10.0)
+    assert t.get("rim.spin_rate")[0] == pytest.approx(10.0)
+    t.omega = 0.0                        # the carrier does not turn: the inputs hold its pose
+    t.set(rim__ang_vel__y=0.0, rim__drive_torque=100.0)
+    rates = []
+    for _ in range(5):
+        t.step(1e-3)
+        rates.append(t.get("rim.spin_rate")[0])
+    # 5 ms of 100 N m: the rim alone (I_w 0.6 kg m^2) would gain 0.83 rad/s, rim and tire
+    # turning rigidly (the paper tire's 0.80 kg m^2 added) 0.36; the sidewalls' wind-up lets
+    # the rim lead the tread, in between
+    assert rates[0] > 10.0 and 0.36 * 0.6 < rates[-1] - 10.0 < 0.83
+    assert t.get("rim.spin_angle")[0] == pytest.approx(10.0 * 5e-3, rel=0.05)
+    state = t.s.getFMUstate()
+    t0 = t.t
+    t.step(1e-3)
+    a = t.get("rim.spin_rate", "rim.moment.y")
+    t.s.setFMUstate(state)
+    t.t = t0
+    t.step(1e-3)
+    assert np.array_equal(t.get("rim.spin_rate", "rim.moment.y"), a)
+    t.s.freeFMUstate(state)
     t.close()

@@ -39,13 +39,15 @@ import numpy as np
 
 from .errors import ConvergenceError, ModelError
 from .road import Cleat
-from .rotation import quat_to_matrix
+from .rim import RimMotion
+from .rotation import quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_matrix
 from .settings import (STANDARD_GRAVITY, VERTICAL_STIFFNESS_GUESS, Settings,  # noqa: F401 (re-exported)
                        SolverSettings)
 from .static import State
 from .director import nodal_bases
-from .state_io import ForceElementState, state_from_bytes, state_to_bytes  # noqa: F401 (re-exported)
-from .tire_on_rim import STATIC_PRESS_STEP, TireOnRim, press_steps  # noqa: F401 (re-exported)
+from .state_io import (FREE_SPIN_STATE_SIZE, ForceElementState, state_from_bytes,  # noqa: F401 (re-exported)
+                       state_to_bytes)
+from .tire_on_rim import SPIN_INERTIA, STATIC_PRESS_STEP, TireOnRim, press_steps  # noqa: F401 (re-exported)
 
 #: largest |q| - 1 accepted for a rim quaternion before it is refused (it is normalised)
 QUATERNION_TOLERANCE = 1e-6
@@ -59,6 +61,28 @@ MAX_PRESS_DOWN = 0.5
 DEFAULT_STEP = SolverSettings().dt
 #: contact points per edge (:class:`~tire_core.settings.ContactSettings`), as the FMU reads it
 DEFAULT_DYNAMIC_CONTACT_POINTS = Settings().contact.points_per_edge
+#: the wheel's spin (:class:`TireForceElement` ``spin``): given by the rim inputs, or free on
+#: its bearing, a state of the element
+SPINS = ("input", "free")
+
+
+def split_spin(quaternion, omega):
+    """The rim's pose split into that of the wheel carrier and the spin about the rim's own
+    axle (its y axis): ``q = q_c (x) exp(theta e_y)`` with q_c free of any turn about
+    e_y (the swing-twist split), and ``omega = omega_c + rate a`` with ``a = R(q) e_y``
+    the axle and omega_c normal to it.  Returns ``(q_c, omega_c, theta, rate)``.
+
+    For ``q = q_c (x) t`` with ``q_c = (s0, s1, 0, s3)`` and ``t = (cos theta/2, 0,
+    sin theta/2, 0)``, ``q0 = s0 cos theta/2`` and ``q2 = s0 sin theta/2``, so
+    ``theta = 2 atan2(q2, q0)``.
+    """
+    q = np.asarray(quaternion, float)
+    w = np.asarray(omega, float)
+    theta = 2.0 * float(np.arctan2(q[2], q[0]))
+    qc = quat_multiply(q, quat_conjugate(quat_from_rotvec([0.0, theta, 0.0])))
+    axle = quat_to_matrix(q)[:, 1]
+    rate = float(w @ axle)
+    return qc / np.linalg.norm(qc), w - rate * axle, theta, rate
 
 
 class TireForceElement(TireOnRim):
@@ -79,10 +103,46 @@ class TireForceElement(TireOnRim):
         refused (:class:`~tire_core.errors.ModelError`), the element left as it was.
     road : Road, dict, or None
         The road in the global frame (default: flat at z = 0).
+    spin : {"input", "free"}
+        The wheel's spin about the rim's own axle (its y axis).  "input" (default): the
+        rim inputs give it, as the rest of the pose.  "free": the wheel spins on its
+        bearing, with the spin inertia ``spin_inertia`` of rim, hub and brake (the tire's
+        own is in the shell), driven by the tire and by the ``drive_torque`` of
+        :meth:`advance`: ``I_w d(omega)/dt = M_a + T``.  The element then owns the spin
+        rate and angle; the inputs give the wheel carrier's motion, and their spin about
+        the axle (the twist of the quaternion about the rim's y axis, the angular
+        velocity's component along the axle) is set aside (:func:`split_spin`), except
+        at :meth:`initialize`, where it starts the spin.  The spin is stepped with the
+        tire, substep by substep, as :class:`~tire_core.rolling.RollingSetup`'s free
+        spin: a predictor from the last moment, the tire's step, and a corrector in
+        which rim and tire share the angular momentum about the axle
+        (:meth:`~tire_core.tire_on_rim.TireOnRim.share_spin`).  A master that
+        integrates the spin itself from the moment output, one communication step
+        behind, is an explicit coupling of the rim's inertia with the tire's; with the
+        calibrated tire, whose stiff bead region carries much of its inertia at high
+        frequency, that diverged at 1 ms steps with I_w = 0.6 kg m^2 (the moment
+        alternating in sign, growing by 1.3 per step), where the free spin here is
+        stable (tests/test_force_element_spin.py).
+    spin_inertia : float
+        I_w [kg m^2], used with ``spin="free"`` (default :data:`SPIN_INERTIA`, the
+        quarter car's).
     """
 
-    def __init__(self, tire, settings=None, road=None):
+    def __init__(self, tire, settings=None, road=None, spin="input", spin_inertia=SPIN_INERTIA):
+        if not isinstance(spin, str) or spin not in SPINS:
+            raise ModelError(f"wheel spin {spin!r} is not one of {', '.join(SPINS)} (input: the rim inputs give "
+                             f"it; free: the wheel spins on its bearing with rim.spin_inertia)")
+        if (isinstance(spin_inertia, bool) or not isinstance(spin_inertia, (int, float, np.floating))
+                or not np.isfinite(spin_inertia) or spin_inertia <= 0):
+            raise ModelError(f"spin inertia {spin_inertia!r} must be a finite number > 0 [kg m^2] (rim, hub and "
+                             f"brake about the axle; default {SPIN_INERTIA}, the quarter car's)")
         super().__init__(tire, settings, road)
+        self.spin = spin
+        self.spin_inertia = float(spin_inertia)
+        #: with the free spin: the wheel carrier's motion (the inputs without their spin),
+        #: the spin angle [rad] and rate [rad/s] about the axle, the last moment about it [N m]
+        self.carrier = RimMotion(tire, self.config.solver.rim_extrapolation) if spin == "free" else None
+        self.spin_angle = self.spin_rate = self.last_moment = 0.0
         s = self.config
         sv, c = s.solver, s.contact
         self.pressure_value = s.pressure.inflation
@@ -103,6 +163,8 @@ class TireForceElement(TireOnRim):
         ve = s.viscoelastic
         if ve.loss_factor > 0:      # (only when on: the fingerprints of states without it stay as they were)
             self.settings["viscoelastic"] = [ve.loss_factor, ve.band_low, ve.band_high, ve.terms_per_decade]
+        if spin == "free":
+            self.settings["spin"] = ["free", self.spin_inertia]
         m = self.model
         h = hashlib.sha256()
         for a in (m.X0, m.D0, m.conn, m.thickness):
@@ -205,6 +267,10 @@ class TireForceElement(TireOnRim):
         c[2] = first_contact - travel
         self.initial_position = c
         self.state = self.start(t, c, q, v, w, state.X, state.D)
+        if self.spin == "free":
+            qc, wc, self.spin_angle, self.spin_rate = split_spin(q, w)
+            self.carrier.set(t, c, qc, v, wc)
+            self.last_moment = 0.0
         self.outputs = self._outputs(self.state, load, 0, fc, npts)
         return self
 
@@ -222,28 +288,43 @@ class TireForceElement(TireOnRim):
         return res.state, (res.force[-1], res.moment[-1]), fc, int(res.contact_points[-1])
 
     # -- stepping -------------------------------------------------------------------------
-    def advance(self, h, position, quaternion, velocity, omega):
+    def advance(self, h, position, quaternion, velocity, omega, drive_torque=0.0):
         """One communication step of length ``h`` [s] from the current time with the rim
-        inputs at its start.  Returns the outputs at its end (see :meth:`outputs`)."""
+        inputs at its start.  ``drive_torque`` [N m] (> 0 drives, < 0 brakes) turns a
+        free spin, held over the step; with the input spin it must be 0.  Returns the
+        outputs at its end (see :meth:`outputs`)."""
         if self.state is None:
             raise ModelError("the force element is not initialized: call initialize() first")
         if not np.isfinite(h) or h <= 0:
             raise ModelError(f"communication step {h!r} must be finite and > 0 [s]")
+        if isinstance(drive_torque, bool) or not isinstance(drive_torque, (int, float, np.floating)) \
+                or not np.isfinite(drive_torque):
+            raise ModelError(f"drive torque {drive_torque!r} must be a finite number [N m]")
+        if drive_torque != 0.0 and self.spin != "free":
+            raise ModelError(f"drive torque {drive_torque!r} N m needs the free spin (rim.spin = free): with the "
+                             f"input spin the rim inputs give the spin, and the master applies its torques")
         c, q, v, w = self.check_inputs(position, quaternion, velocity, omega)
         saved = self.get_state()
         t0 = self.state.t
         n = max(1, int(np.ceil(h / self.dt * (1.0 - 1e-12))))
-        jump, turn, dv, dw = self.rim.blend(t0, h, c, q, v, w)
+        if self.spin == "free":
+            qc, wc, _, _ = split_spin(q, w)
+            motion = self.carrier
+            jump, turn, dv, dw = motion.blend(t0, h, c, qc, v, wc)
+        else:
+            motion = self.rim
+            jump, turn, dv, dw = motion.blend(t0, h, c, q, v, w)
         # the blend absorbs the inputs' mismatch with the last extrapolation within the
         # step; a mismatch that would take more than the plausible accelerations to
         # absorb is not a motion but an inconsistent input
         acc = max(2.0 * jump / h ** 2, dv / h)
         alpha = max(2.0 * turn / h ** 2, dw / h)
         if acc > self.max_rim_acceleration or alpha > self.max_rim_angular_acceleration:
-            expected, ve, we = self.rim.a[0], self.rim.a[2], self.rim.a[3]
+            expected, ve, we = motion.a[0], motion.a[2], motion.a[3]
             self.set_state(saved)
+            spun = " (the wheel carrier's: the spin about the axle set aside)" if self.spin == "free" else ""
             raise ModelError(
-                f"rim input at t = {t0:.6g} s does not continue the motion of the previous inputs: it is "
+                f"rim input at t = {t0:.6g} s does not continue the motion of the previous inputs{spun}: it is "
                 f"{jump * 1e3:.4g} mm and {np.degrees(turn):.4g} deg off the pose they extrapolate to (centre "
                 f"{np.round(expected, 6).tolist()} m), its velocity {dv:.4g} m/s and angular velocity {dw:.4g} rad/s "
                 f"off theirs ({np.round(ve, 4).tolist()} m/s, {np.round(we, 4).tolist()} rad/s). Over the step of "
@@ -256,15 +337,21 @@ class TireForceElement(TireOnRim):
         # (V1 = 2 dX/dt - V0) they would ring, and the ringing would enter the rim
         # reaction as a spurious inertia force (it turned a vehicle's wheel spin
         # unstable).  Within the step the recursion is kept, so the discrete momentum
-        # balance of the step holds exactly.
+        # balance of the step holds exactly.  (The free spin's corrector has left them
+        # with the rim's velocity field at the spin rate of the state already.)
         st = self.state.copy()
         b = self.tire.bead
-        st.V[b], st.W[b] = self.rim.velocity(t0)
+        if self.spin != "free":
+            st.V[b], st.W[b] = self.rim.velocity(t0)
         F = M = info = None
         iters = 0
         try:
             for k in range(n):
-                new, info, F, M = self.step_to(st, t0 + h * (k + 1) / n)
+                t1 = t0 + h * (k + 1) / n
+                if self.spin == "free":
+                    new, info, F, M = self._free_step(st, t1, float(drive_torque))
+                else:
+                    new, info, F, M = self.step_to(st, t1)
                 iters += info.iterations
                 st = new
         except ConvergenceError as exc:
@@ -276,14 +363,54 @@ class TireForceElement(TireOnRim):
         self.outputs = self._outputs(st, (F, M), iters, cs.friction_force + [0.0, 0.0, cs.normal_force], cs.points)
         return self.outputs
 
+    def _free_step(self, state, t, torque):
+        """One substep to time t with the free spin (class docstring): the predictor
+        ``omega_p = omega_0 + h (M_a,prev + T) / I_w``, the tire's step with the rim on
+        the carrier's motion turning about the axle at a constant angular acceleration
+        from omega_0 to omega_p, then the corrector
+        (:meth:`~tire_core.tire_on_rim.TireOnRim.share_spin`)."""
+        h = t - float(state.t)
+        w0 = self.spin_rate
+        wp = w0 + h * (self.last_moment + torque) / self.spin_inertia
+        self._spin_segment(float(state.t), t, w0, wp)
+        new, info, F, M = self.step_to(state, t)
+        car = self.carrier
+        vb, wb = car.rim_velocity(t)
+        axle = quat_to_matrix(car.quaternion(t))[:, 1]
+        w1, F, M = self.share_spin(new, t, h, w0, F, M, torque, self.spin_inertia, axle, vb, wb)
+        self.spin_angle += 0.5 * h * (w0 + wp)
+        self.spin_rate = w1
+        self.last_moment = float(M @ axle)
+        return new, info, F, M
+
+    def _spin_segment(self, ts, te, w0, wp):
+        """The rim over ``[ts, te]``: the carrier's motion, the rim turning on it about
+        the axle from the spin angle of the state at a rate going from w0 to wp [rad/s]
+        (the cubic Hermite blend of :class:`~tire_core.rim.RimMotion` between these ends)."""
+        car = self.carrier
+        h = te - ts
+        ends = []
+        for t, phi, rate in ((ts, self.spin_angle, w0), (te, self.spin_angle + 0.5 * h * (w0 + wp), wp)):
+            qc = car.quaternion(t)
+            v, wc = car.rim_velocity(t)
+            q = quat_multiply(qc, quat_from_rotvec([0.0, phi, 0.0]))
+            ends.append((car.centre(t), q / np.linalg.norm(q), v, wc + rate * quat_to_matrix(qc)[:, 1]))
+        (ca, qa, va, wa), (cb, qb, vb, wb) = ends
+        self.rim.set_state(np.concatenate([[ts, h], ca, qa, va, wa, cb, qb, vb, wb, [ts], va, wa]))
+
     def _outputs(self, st, load, iterations, contact_force, contact_points):
         c = self.rim.centre(st.t)
         T, W = self.integrator.energy(st)
         F, M = load
+        if self.spin == "free":
+            spin_angle, spin_rate = self.spin_angle, self.spin_rate
+        else:
+            _, _, spin_angle, spin_rate = split_spin(self.rim.quaternion(st.t), self.rim.rim_velocity(st.t)[1])
         return {"force": np.asarray(F, float), "moment": np.asarray(M, float),
                 "contact_force": np.asarray(contact_force, float),
                 "deflection": self._deflection(st, c),
                 "contact_points": int(contact_points), "iterations": int(iterations), "kinetic": float(T),
+                "spin_rate": float(spin_rate), "spin_angle": float(spin_angle),
                 "strain": float(W),
                 "pressure_potential": float(self.pressure.potential(st.X, 1.0)), "time": float(st.t)}
 
@@ -311,7 +438,10 @@ class TireForceElement(TireOnRim):
     def get_state(self):
         """A deep copy of the solver state, with the recipe of the factorization in use
         (:class:`~tire_core.dynamics.FactorRecipe`, itself never changed, so shared)."""
-        return ForceElementState(self.state.copy(), self.rim.get_state(), _copy_outputs(self.outputs),
+        rim = self.rim.get_state()
+        if self.spin == "free":
+            rim = np.concatenate([rim, self.carrier.get_state(), [self.spin_angle, self.spin_rate, self.last_moment]])
+        return ForceElementState(self.state.copy(), rim, _copy_outputs(self.outputs),
                                  self.fingerprint, self.integrator.factorization_recipe())
 
     def set_state(self, s):
@@ -321,7 +451,14 @@ class TireForceElement(TireOnRim):
         if s.fingerprint != self.fingerprint:
             raise ModelError(f"the state is of another model or set-up (fingerprint {s.fingerprint!r}, this one "
                              f"{self.fingerprint!r}): mesh, tire and parameters must be the same")
-        self.rim.set_state(s.rim)
+        n = RimMotion.STATE_SIZE
+        if self.spin == "free":
+            if np.shape(s.rim) != (FREE_SPIN_STATE_SIZE,):
+                raise ModelError(f"a state of a free-spinning wheel has {FREE_SPIN_STATE_SIZE} rim numbers, this one "
+                                 f"{np.shape(s.rim)}")
+            self.carrier.set_state(s.rim[n:2 * n])
+            self.spin_angle, self.spin_rate, self.last_moment = (float(x) for x in s.rim[2 * n:])
+        self.rim.set_state(s.rim[:n])
         self.state = s.dynamic.copy()
         self.outputs = _copy_outputs(s.outputs)
         # the factorization the state was stepping with, formed again when needed

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from .errors import ModelError
-from .settings import COSIM_MESH, COSIM_SETTINGS, FMU_NAMES, Settings, fmu_parameters_over
+from .settings import COSIM_MESH, COSIM_SETTINGS, FMU_NAMES, SPIN_INERTIA, Settings, fmu_parameters_over
 
 REAL, INTEGER, STRING = "Real", "Integer", "String"
 INPUT, OUTPUT, PARAMETER = "input", "output", "parameter"
@@ -56,6 +56,9 @@ def _inputs():
         for c in comps:
             name = f"rim.{group}.{c}"
             out.append(Variable(name, REAL, INPUT, unit, f"{text} {c}, global frame", start.get(name, 0.0)))
+    out.append(Variable("rim.drive_torque", REAL, INPUT, "N.m", "drive (> 0) or brake (< 0) torque on the wheel "
+                        "about its axle, held over the step; with rim.spin = free only (with the input spin it must "
+                        "be 0: the master applies its torques to its own wheel)", 0.0))
     return out
 
 
@@ -112,6 +115,15 @@ _PARAMETERS = [
                                            "acceleration from the last two velocity inputs; end = the rim's "
                                            "state at the end of the step (a Gauss-Seidel master that has "
                                            "advanced the rim already)"),
+        ("rim.spin", STRING, "-", "the wheel's spin about the rim's axle (its y axis): input = given by the rim "
+                                  "inputs, as the rest of the pose; free = the wheel spins on its bearing inside the "
+                                  "FMU with rim.spin_inertia, driven by the tire and rim.drive_torque (stable at any "
+                                  "step, where a master's own explicit spin integration may not be); the rim inputs "
+                                  "then give the wheel carrier's motion, their spin about the axle set aside except "
+                                  "at initialization, where it starts the spin (outputs rim.spin_rate, "
+                                  "rim.spin_angle)", "input"),
+        ("rim.spin_inertia", REAL, "kg.m2", "spin inertia of rim, hub and brake about the axle, with rim.spin = "
+                                            "free (the tire's own is in the shell model)", SPIN_INERTIA),
         ("init.vertical_load", REAL, "N", "static vertical rim force to start from: the rim height is found at "
                                           "initialization (output init.rim_height); 0 = start at the input "
                                           "rim.pos.z", 0.0),
@@ -137,6 +149,11 @@ _PARAMETERS = [
         ("init.rim_height", REAL, "m", "rim centre height at the start: the input rim.pos.z, or the height "
                                        "found for init.vertical_load; give it as rim.pos.z from then on"),
         ("tire.unloaded_radius", REAL, "m", "outer radius of the inflated tire, unloaded"),
+        ("rim.spin_rate", REAL, "rad/s", "the wheel's spin rate about its axle at the end of the step: the free "
+                                         "spin's state (rim.spin = free), else that of the rim inputs"),
+        ("rim.spin_angle", REAL, "rad", "the wheel's spin angle about its axle: the free spin's, accumulated from "
+                                        "the initial pose's (rim.spin = free); else the twist of the rim "
+                                        "orientation about its axle, within (-2 pi, 2 pi]"),
         ("solver.init_time", REAL, "s", "wall time of the initialization (mesh, compile, inflate, press)"),
 ]
 
@@ -232,7 +249,8 @@ def build_element(parameters, definition=None):
     # the tire's own settings for the parameters not given (as the FMU does,
     # :func:`~tire_core.settings.fmu_parameters_over`: a direct tire runs as the FMU)
     p = fmu_parameters_over(tire.settings, p, given=set(parameters))
-    return TireForceElement(tire, road=rd, settings=Settings.from_fmu(p))
+    return TireForceElement(tire, road=rd, settings=Settings.from_fmu(p), spin=p["rim.spin"],
+                            spin_inertia=p["rim.spin_inertia"])
 
 
 def output_values(element):
@@ -253,4 +271,6 @@ def output_values(element):
     out["energy.total"] = out["energy.kinetic"] + out["energy.strain"] + out["energy.pressure"]
     out["init.rim_height"] = float(element.initial_position[2])
     out["tire.unloaded_radius"] = float(element.unloaded_radius)
+    out["rim.spin_rate"] = float(o["spin_rate"])
+    out["rim.spin_angle"] = float(o["spin_angle"])
     return out

@@ -22,7 +22,8 @@ from .director import nodal_bases
 from .road import CLEAT_EDGE, Cleat, Flat
 from .rotation import quat_from_rotvec, quat_multiply, quat_to_matrix
 from .static import State
-from .settings import ContactSettings, FrictionSettings, PressureSettings, Settings, SolverSettings, for_tire
+from .settings import (SPIN_INERTIA, ContactSettings, FrictionSettings, PressureSettings, Settings,  # noqa: F401
+                       SolverSettings, for_tire)
 from .tire_on_rim import TireOnRim, press_steps
 
 #: default friction coefficient (:class:`~tire_core.settings.FrictionSettings`)
@@ -42,12 +43,6 @@ ROLLING_HALVINGS = 6
 #: gravity (the fixed axle carries the tire), a failing step halved up to
 #: :data:`ROLLING_HALVINGS` times
 ROLLING_SETTINGS = Settings().with_(**{"gravity": 0.0, "solver.max_halvings": ROLLING_HALVINGS})
-#: spin inertia [kg m^2] of the rim, hub and brake disc that the free-spin rig turns with
-#: the tire (the tire's own inertia, 0.8 kg m^2 for the default tire, is in the shell
-#: model): the quarter car's I_w, ``cosim.vehicle.QuarterCar.spin_inertia``, its estimate
-#: for a 17-inch alloy wheel with a 300 mm disc (cosim/vehicle.py).  tire_core does not
-#: import cosim; tests/test_free_spin.py checks that the two agree.
-SPIN_INERTIA = 0.6
 #: the fixed-axle rigs (:class:`RollingSetup` ``spin``): the spin rate prescribed, or the
 #: wheel free on its bearing
 SPINS = ("prescribed", "free")
@@ -265,29 +260,12 @@ class RollingSetup(TireOnRim):
         halvings = self.config.solver.max_halvings if max_halvings is None else int(max_halvings)
         new, info, F, M = self._halving_step(state, h, halvings)
         new.t = t
-        # the bead nodes end the step as the midpoint recursion leaves them (near omega_p);
-        # the rim brings them to its own new spin omega_1, an impulse on the tire of
-        # (dP0, dL0) + omega_1 (P1, L1), and rim and tire share the step's angular
-        # momentum: I_w (omega_1 - omega_0) = h (M_y + T) - dL_y(omega_1)
-        b = self.tire.bead
-        c1 = self.rim.centre(t)
-        axis = self.axle
-        dV0, dW0 = np.zeros_like(new.V), np.zeros_like(new.W)
-        V1, W1 = np.zeros_like(new.V), np.zeros_like(new.W)
-        dV0[b] = [self.speed, 0.0, 0.0] - new.V[b]
-        dW0[b] = -new.W[b]
-        V1[b] = np.cross(axis, new.X[b] - c1)
-        W1[b] = np.cross(axis, new.D[b])
-        mass = self.mass
-        dP0, dL0 = mass.linear_momentum(dV0), mass.angular_momentum(new.X, new.D, dV0, dW0, c1)
-        P1, L1 = mass.linear_momentum(V1), mass.angular_momentum(new.X, new.D, V1, W1, c1)
-        w1 = (self.spin_inertia * w0 + h * (float(M @ axis) + T) - dL0 @ axis) / (self.spin_inertia + L1 @ axis)
-        new.V[b] = [self.speed, 0.0, 0.0] + w1 * V1[b]       # the rim's velocity field
-        new.W[b] = w1 * W1[b]
-        F = F - (dP0 + w1 * P1) / h
-        M = M - (dL0 + w1 * L1) / h
+        # the rim brings the bead nodes to its new spin omega_1, rim and tire sharing the
+        # step's angular momentum (TireOnRim.share_spin)
+        w1, F, M = self.share_spin(new, t, h, w0, F, M, T, self.spin_inertia, self.axle,
+                                   [self.speed, 0.0, 0.0], np.zeros(3))
         self.omega = w1
-        self.last_moment = float(M @ axis)
+        self.last_moment = float(M @ self.axle)
         return new, info, F, M
 
     def wheel_axes(self):

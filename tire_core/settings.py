@@ -83,6 +83,14 @@ def _check(prefix, obj):
         object.__setattr__(obj, f.name, float(v))
 
 
+
+#: spin inertia [kg m^2] of the rim, hub and brake disc that a free-spinning wheel turns
+#: with the tire (the tire's own inertia, 0.80 / 0.86 kg m^2 for the paper's / the calibrated tire, is in the shell
+#: model): the quarter car's I_w, ``cosim.vehicle.QuarterCar.spin_inertia``, its estimate
+#: for a 17-inch alloy wheel with a 300 mm disc (cosim/vehicle.py).  tire_core does not
+#: import cosim; tests/test_free_spin.py checks that the two agree.
+SPIN_INERTIA = 0.6
+
 @dataclass(frozen=True)
 class FrictionSettings:
     """Friction between the tread and the road (:class:`tire_core.contact.Contact`).

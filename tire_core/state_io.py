@@ -39,11 +39,19 @@ _DIGEST = 32
 UNIT_TOLERANCE = 1e-6
 
 
+#: length of a free-spinning wheel's rim state (:class:`~tire_core.force_element.TireForceElement`
+#: with ``spin="free"``): the rim's and the carrier's trajectories, then the spin angle [rad],
+#: rate [rad/s] and the last step's moment about the axle [N m]
+FREE_SPIN_STATE_SIZE = 2 * RimMotion.STATE_SIZE + 3
+
+
 @dataclass
 class ForceElementState:
     """Everything a step depends on: the shell state, the rim inputs, the last outputs."""
     dynamic: DynamicState
-    rim: np.ndarray            # (RimMotion.STATE_SIZE,) the rim trajectory (RimMotion.get_state)
+    rim: np.ndarray            # (RimMotion.STATE_SIZE,) the rim trajectory (RimMotion.get_state); with a
+                               # free spin (FREE_SPIN_STATE_SIZE,): the rim's, the wheel carrier's, and the
+                               # spin's angle, rate and last moment
     outputs: dict = field(default_factory=dict)
     fingerprint: str = ""
     factor: FactorRecipe = None   # where the factorization in use was formed (None: factorize anew)
@@ -230,11 +238,13 @@ def _first_bad(name, a, bad):
 def _check_arrays(arrays, n_nodes):
     nn = arrays["X"].shape[0] if arrays["X"].ndim == 2 else -1
     want = {"X": (nn, 3), "D": (nn, 3), "V": (nn, 3), "W": (nn, 3), "T": (nn, 3, 2),
-            "H": (arrays["H"].shape[0] if arrays["H"].ndim == 2 else -1, 3), "R": (RimMotion.STATE_SIZE,),
+            "H": (arrays["H"].shape[0] if arrays["H"].ndim == 2 else -1, 3), "R": (arrays["R"].shape if arrays["R"].shape == (FREE_SPIN_STATE_SIZE,)
+                                                              else (RimMotion.STATE_SIZE,)),
             "Z": arrays["Z"].shape if arrays["Z"].ndim == 3 else (-1, -1, -1)}
     for k in _ARRAYS:
         if arrays[k].shape != want[k]:
-            what = (f"the rim trajectory of this version has RimMotion.STATE_SIZE = {RimMotion.STATE_SIZE} numbers"
+            what = (f"the rim trajectory of this version has RimMotion.STATE_SIZE = {RimMotion.STATE_SIZE} numbers "
+                    f"({FREE_SPIN_STATE_SIZE} with a free spin)"
                     if k == "R" else f"expected {want[k]}")
             raise ModelError(f"ShellTire state array {k} has shape {arrays[k].shape}: {what}")
     if n_nodes is not None and nn != n_nodes:

@@ -32,7 +32,7 @@ from .loads import Loads
 from .pressure import Pressure
 from .rim import RimMotion, rim_load
 from .road import Flat, make_road
-from .settings import Settings, for_tire
+from .settings import SPIN_INERTIA, Settings, for_tire  # noqa: F401 (SPIN_INERTIA re-exported)
 from .static import State, solve_static
 
 
@@ -274,6 +274,41 @@ class TireOnRim:
         mid, _, F1, M1 = self._halving_step(state, 0.5 * dt, halvings - 1)
         end, info, F2, M2 = self._halving_step(mid, 0.5 * dt, halvings - 1)
         return end, info, 0.5 * (F1 + F2), 0.5 * (M1 + M2)
+
+    def share_spin(self, new, t, h, w0, F, M, torque, inertia, axle, base_velocity, base_omega):
+        """The corrector of a wheel spinning freely on its bearing (rim, hub and brake of
+        spin inertia ``inertia`` about the unit ``axle``), after the tire's step ``new``
+        of length h to time t, in which the rim turned from the spin rate w0 towards the
+        predictor's rate; ``F, M`` are the rim load of that step.
+
+        The bead nodes end the step as the midpoint recursion leaves them (near the
+        predictor's rate).  The rim brings them to its own new spin w1: to the field
+        ``base_velocity + base_omega x r + w1 axle x r`` (r from the rim centre at t;
+        directors ``(base_omega + w1 axle) x d``), an impulse on the tire of
+        ``(dP0, dL0) + w1 (P1, L1)``.  Rim and tire share the step's angular momentum
+        about the axle, ``I_w (w1 - w0) = h (M_a + T) - dL_a(w1)``, solved for w1.  The
+        step's rim load is that of the bead reactions less the impulse over h, so that
+        ``I_w (w1 - w0) = h (M_a + T)`` holds in it.  Sets the bead velocities of
+        ``new`` and returns ``(w1, F, M)``."""
+        b = self.tire.bead
+        c1 = self.rim.centre(t)
+        axle = np.asarray(axle, float)
+        r = new.X[b] - c1
+        dV0, dW0 = np.zeros_like(new.V), np.zeros_like(new.W)
+        V1, W1 = np.zeros_like(new.V), np.zeros_like(new.W)
+        base_V = np.asarray(base_velocity, float) + np.cross(base_omega, r)
+        base_W = np.cross(base_omega, new.D[b])
+        dV0[b] = base_V - new.V[b]
+        dW0[b] = base_W - new.W[b]
+        V1[b] = np.cross(axle, r)
+        W1[b] = np.cross(axle, new.D[b])
+        mass = self.mass
+        dP0, dL0 = mass.linear_momentum(dV0), mass.angular_momentum(new.X, new.D, dV0, dW0, c1)
+        P1, L1 = mass.linear_momentum(V1), mass.angular_momentum(new.X, new.D, V1, W1, c1)
+        w1 = (inertia * w0 + h * (float(M @ axle) + torque) - dL0 @ axle) / (inertia + L1 @ axle)
+        new.V[b] = base_V + w1 * V1[b]          # the rim's velocity field
+        new.W[b] = base_W + w1 * W1[b]
+        return float(w1), F - (dP0 + w1 * P1) / h, M - (dL0 + w1 * L1) / h
 
     def fresh_factorization(self):
         """Forget the integrator's factorization, so that the next step depends on its
