@@ -49,9 +49,16 @@ def cluster(serial):
     """The sweep's own LocalCluster (:func:`cosim.sweep._local_cluster`: processes, one
     thread each, allowed-failures 0) of 2 workers, shared by the sweeps below, which
     reach it as an existing cluster (``scheduler=``); started after :func:`serial`."""
+    ENVIRON["before"] = sweep._nanny_environ()
     c = sweep._local_cluster(2, dashboard_address=":0")
+    ENVIRON["after"] = sweep._nanny_environ()
     yield c.scheduler_address
     c.close()
+
+
+#: this process's environment variables that a nanny writes, before and after the
+#: cluster fixture started one
+ENVIRON = {}
 
 
 @pytest.fixture(scope="module")
@@ -167,6 +174,31 @@ def test_a_killed_worker_and_a_failing_case_lose_no_finished_case(cluster, fmu_f
     assert rows[k_fail]["status"] == "failed" and rows[k_fail]["last error"].startswith("CosimError")
     assert rows[k_kill]["status"] == "done" and rows[k_kill]["failed attempts"] == 1
     assert sum(row["status"] == "done" for row in rows.values()) == 3
+
+
+def _worker_settings():
+    import dask
+    import numba
+    return {"numba threads": numba.config.NUMBA_NUM_THREADS, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
+            "MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            "profiler": dask.config.get("distributed.worker.profile.enabled")}
+
+
+def test_the_local_workers_run_one_kernel_thread_without_the_trim_threshold_or_the_profiler(cluster):
+    """sweep.WORKER_CONFIG reaches the workers: one numba thread (given as the nanny's
+    env it came after numba's import, and the workers ran one thread per core), glibc's
+    trim threshold as in this process (Dask's 65536 tripled a case's page faults), no
+    statistical profiler; and this process's environment is as it was.  It runs after the
+    worker killed above was restarted by its nanny: that one lost the profiler setting
+    while the nanny kept only a shallow copy of the configuration."""
+    from distributed import Client
+    with Client(cluster) as client:
+        got = client.run(_worker_settings)
+    assert len(got) == 2
+    for settings in got.values():
+        assert settings == {"numba threads": 1, "OMP_NUM_THREADS": "1", "profiler": False,
+                            "MALLOC_TRIM_THRESHOLD_": ENVIRON["before"]["MALLOC_TRIM_THRESHOLD_"]}, settings
+    assert ENVIRON["after"] == ENVIRON["before"]
 
 
 # -- no work before the checks; no dask outside the sweep ------------------------------------
