@@ -4,7 +4,11 @@ its files, and its characteristic numbers against tire_core.lateral's own measur
 the same run.
 
 24 x 6 at 10 m/s, 2.5 bar, 4.5 kN, dt 4e-4 s (on this mesh the steady Fy at 2 deg differs
-from dt 2e-4 s by 0.2 %), sweeps of 3 slips, 4 slip angles and 2 cambers: about 30 s.
+from dt 2e-4 s by 0.2 %), sweeps of 7 slips, 4 slip angles and 2 cambers, and combined slip
+(4 slips at 3 deg): 17 points, about 60 s.  Averaging windows of 0.8 m: on this mesh Mz
+swings by about +-2 N m on the fixed axle, and with the default 0.4 m windows the combined
+points' Mz means differed by 1.3-1.7 N m from window to window (their tolerance 1.2-1.3
+N m) for as long as they rolled; two windows of 0.8 m settle every point.
 """
 import csv
 import json
@@ -21,14 +25,21 @@ from tire_core.rolling import RollingSetup
 MESH = "24x6"
 DT = 4e-4
 LOAD = 4500.0
+KAPPAS = (-0.1, -0.03, -0.01, 0.0, 0.01, 0.03, 0.1)
+#: combined slip: these slip ratios at this slip angle [deg]
+COMBINED_ALPHA = 3.0
+COMBINED_KAPPAS = (-0.1, -0.03, 0.03, 0.1)
+#: averaging window [m], distance before the first check and at most (see above)
+WINDOW, DISTANCE, MAX_DISTANCE = 0.8, 1.6, 3.2
 
 
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("flat_track")
     rc = main(["flat-track", "--tire", "paper", "--mesh", MESH, "--dt", str(DT), "--loads", str(LOAD),
-               "--kappas=-0.01,0,0.01", "--alphas=-3,-1,1,3", "--gammas=-2,2", "--distance", "1.2",
-               "--max-distance", "2.4", "--out", str(out)])
+               f"--kappas={','.join(map(str, KAPPAS))}", "--alphas=-3,-1,1,3", "--gammas=-2,2", "--distance", str(DISTANCE),
+               "--max-distance", str(MAX_DISTANCE), "--window", str(WINDOW), f"--combined-alphas={COMBINED_ALPHA}",
+               f"--combined-kappas={','.join(map(str, COMBINED_KAPPAS))}", "--out", str(out)])
     assert rc == 0
     doc = json.loads((out / "rig.json").read_text())
     return out, doc["results"]["flat_track"], doc
@@ -45,7 +56,7 @@ Mz, 2 % plus the force tolerance at a 20 mm lever),
     and all settle here; the load is the measured rolling Fz, near the static target."""
     _, res, _ = sweep
     pts = res["points"]
-    assert len(pts) == 3 + 4 + 2 - 0      # kappa 0 is the free-rolling point of all three sweeps
+    assert len(pts) == 7 + 4 + 2 + 4      # kappa 0 is the free-rolling point of all three sweeps
     for p in pts:
         assert p["settled"], p
         floor = 0.004 * p["Fz [N]"]
@@ -70,24 +81,28 @@ def test_signs_are_those_of_iso_8855_as_lateral_states_them(sweep):
     """Driving (kappa > 0) pushes forward; the rim yawed left (alpha > 0) is pushed left
     (Fy > 0) and turned back (Mz < 0); the camber thrust points to the lean side (gamma > 0,
     the top to the right: Fy < 0); the mirror images (-alpha, -gamma) mirror Fy and Mz
-    (the default tire is symmetric: to round-off)."""
+    (the default tire is symmetric: to round-off, which the rolling carries on; judged
+    against 1e-6 of Fz, and of Fz times the 0.3 m radius for Mz: a thousandth of the
+    Newton tolerance, solver.rtol 1e-3 of the force scale.  Relative to the camber's
+    15 N of Fy the two runs differ by 1.2e-6 on an AMD EPYC)."""
     _, res, _ = sweep
     fx = {p["kappa"]: p["Fx [N]"] for p in _points(res, **{"alpha [deg]": 0.0, "gamma [deg]": 0.0})}
     assert fx[0.01] > fx[0.0] > fx[-0.01] and fx[0.01] > 0 > fx[-0.01]
     al = {p["alpha [deg]"]: p for p in _points(res, kappa=0.0, **{"gamma [deg]": 0.0})}
     for a in (1.0, 3.0):
         assert al[a]["Fy [N]"] > 0 and al[a]["Mz [N m]"] < 0
-        assert al[-a]["Fy [N]"] == pytest.approx(-al[a]["Fy [N]"], rel=1e-6)
-        assert al[-a]["Mz [N m]"] == pytest.approx(-al[a]["Mz [N m]"], rel=1e-6)
+        assert al[-a]["Fy [N]"] == pytest.approx(-al[a]["Fy [N]"], abs=1e-6 * LOAD)
+        assert al[-a]["Mz [N m]"] == pytest.approx(-al[a]["Mz [N m]"], abs=0.3e-6 * LOAD)
     assert al[3.0]["Fy [N]"] > al[1.0]["Fy [N]"] > 0
     ga = {p["gamma [deg]"]: p for p in _points(res, kappa=0.0, **{"alpha [deg]": 0.0})}
     assert ga[2.0]["Fy [N]"] < 0 < ga[-2.0]["Fy [N]"]
-    assert ga[-2.0]["Fy [N]"] == pytest.approx(-ga[2.0]["Fy [N]"], rel=1e-6)
+    assert ga[-2.0]["Fy [N]"] == pytest.approx(-ga[2.0]["Fy [N]"], abs=1e-6 * LOAD)
 
 
 def test_the_csv_files_and_the_plot_are_written(sweep):
     out, res, doc = sweep
-    for name, n in (("flat_track_kappa", 3), ("flat_track_alpha", 5), ("flat_track_gamma", 3)):
+    for name, n in (("flat_track_kappa", 7), ("flat_track_alpha", 5), ("flat_track_gamma", 3),
+                    ("flat_track_combined", 5)):
         rows = list(csv.DictReader(open(out / f"{name}.csv")))
         assert len(rows) == n, name
         assert {"Fx [N]", "Fy [N]", "Fz [N]", "Mz [N m]", "settled", "drift Fy [N]"} <= set(rows[0])
@@ -95,6 +110,7 @@ def test_the_csv_files_and_the_plot_are_written(sweep):
     assert len(step) > 100 and float(step[0]["Fy [N]"]) < 0.2 * float(step[-1]["Fy [N]"])    # the step's rise
     pytest.importorskip("matplotlib")
     assert (out / "flat_track.png").stat().st_size > 10_000
+    assert (out / "flat_track_combined.png").stat().st_size > 10_000
     assert doc["tire"]["mesh [around x across]"] == [24, 6] and doc["cost [s]"]["flat_track"]["wall"] > 0
 
 
@@ -111,7 +127,7 @@ def test_characteristic_numbers_are_lateral_steady_points(sweep):
     s0 = FT._free_slip(rig, FT.FLAT_PRESSURE, LOAD, FT.FLAT_SPEED)
     s = RollingSetup(rig.tire, p1["deflection [m]"], FT.FLAT_SPEED, s0, settings=rig.config.settings(FT.FLAT_PRESSURE),
                      slip_angle=np.radians(1.0))
-    sp = steady_point(s, p1["steps"] * DT, dt=DT, window=FT.WINDOW / FT.FLAT_SPEED)
+    sp = steady_point(s, p1["steps"] * DT, dt=DT, window=WINDOW / FT.FLAT_SPEED)
     assert sp.force[1] == pytest.approx(p1["Fy [N]"], rel=1e-6)
     assert sp.moment[2] == pytest.approx(p1["Mz [N m]"], rel=1e-6)
     FW, _ = s.wheel_loads(sp.run.force, sp.run.moment)
@@ -130,9 +146,45 @@ def test_characteristic_numbers_are_lateral_steady_points(sweep):
         assert 0.5 * length < sigma < 5.0 * length
 
 
+def test_combined_slip_follows_the_friction_ellipse(sweep):
+    """Issue 17 point 1, combined slip: at a fixed slip angle (3 deg) a growing slip ratio,
+    driving or braking, takes lateral force away (|Fy| falls with |kappa|: the brush's
+    sliding zone grows and the friction left for Fy shrinks); Fx keeps the sign of kappa
+    and, at |kappa| 0.1, the size of the pure-slip Fx within the settling tolerance (at 3
+    deg the brush law's combined slip takes 1-2 % of it, less than the window means
+    resolve on this mesh: measured -2901 N against -2936 N braking, 2250 N against 2300 N
+    driving); the resultant stays within mu Fz (the brush law's friction coefficient, 1.0
+    by default: tire_core.settings); signs of ISO 8855 as tire_core.lateral states them
+    (Fx with kappa, Fy > 0 for alpha > 0)."""
+    _, res, doc = sweep
+    mu = res["settings"]["friction coefficient"]
+    at = {p["kappa"]: p for p in _points(res, **{"alpha [deg]": COMBINED_ALPHA, "gamma [deg]": 0.0})}
+    pure = {p["kappa"]: p for p in _points(res, **{"alpha [deg]": 0.0, "gamma [deg]": 0.0})}
+    assert sorted(at) == sorted((0.0,) + COMBINED_KAPPAS)
+    assert all(p["settled"] for p in at.values()), [p for p in at.values() if not p["settled"]]
+    assert {p["sweep"] for k, p in at.items() if k != 0} == {"combined"}
+    fy = {k: p["Fy [N]"] for k, p in at.items()}
+    assert fy[0.0] > 0.2 * LOAD                            # 3 deg: well into the nonlinear range
+    for side in (1, -1):
+        ks = [0.0] + [side * k for k in sorted(abs(k) for k in COMBINED_KAPPAS if k * side > 0)]
+        f = [fy[k] for k in ks]
+        # each step down by more than the settling tolerance of Fy (2 % and 0.4 % of Fz)
+        assert all(a - b > 0.02 * a + 0.004 * LOAD and b > 0 for a, b in zip(f, f[1:])), (side, f)
+    for k in COMBINED_KAPPAS:
+        fx, fx_pure = at[k]["Fx [N]"], pure[k]["Fx [N]"]
+        assert np.sign(fx) == np.sign(k) == np.sign(fx_pure)
+        if abs(k) >= 0.1:
+            assert abs(fx) == pytest.approx(abs(fx_pure), abs=0.02 * abs(fx_pure) + 0.004 * LOAD), (k, fx, fx_pure)
+        # the friction ellipse: the resultant within mu Fz (2 % for the window means)
+        assert np.hypot(fx, fy[k]) <= 1.02 * mu * at[k]["Fz [N]"]
+    rows = list(csv.DictReader(open(sweep[0] / "flat_track_combined.csv")))
+    assert [float(r["kappa"]) for r in rows] == sorted(at) and {float(r["alpha [deg]"]) for r in rows} == {3.0}
+
+
 def test_bad_sweep_arguments_fail_at_once_naming_them(capsys, tmp_path):
     for argv, named in ((["--loads=-5"], "--loads"), (["--alphas", "x"], "--alphas"), (["--mesh", "3x1"], "--mesh"),
-                        (["--distance", "0"], "--distance")):
+                        (["--distance", "0"], "--distance"), (["--combined-alphas", "x"], "--combined-alphas"),
+                        (["--workers", "0"], "--workers")):
         with pytest.raises(SystemExit) as e:
             main(["flat-track", *argv, "--out", str(tmp_path)])
         assert e.value.code == 2

@@ -127,8 +127,10 @@ def mf_fit_parser():
                                  description="Fit the Magic Formula 6.1 pure-slip coefficients to the flat-track "
                                              "sweeps and write the .tir property file")
     _sweep_arguments(ap)
-    ap.add_argument("--from", dest="source", default=None, metavar="DIR",
-                    help="a flat-track output folder (its rig.json) instead of running the sweeps")
+    ap.add_argument("--from", dest="source", default=None, metavar="DIR", action="append",
+                    help="a flat-track output folder (its rig.json) instead of running the sweeps; repeat it to "
+                         "fit the points of several runs of the same tire, mesh and conditions together (e.g. "
+                         "the pure-slip sweeps and a combined-slip run)")
     ap.add_argument("--fnomin", type=_positive, default=None,
                     help="nominal load FNOMIN [N] (default: the sweeps' load nearest 4500)")
     ap.add_argument("--name", default=None, help="file name of the .tir (default <tire size>.tir)")
@@ -240,6 +242,7 @@ def flat_track_main(argv):
     print(f"  cost {cost[0]:.1f} s wall, {cost[1]:.1f} s cpu, {len(res.points)} points")
     if not a.no_plots:
         plots(a.out, doc)
+        plot_combined(a.out, doc)
     print(f"wrote {a.out}/")
     return 0
 
@@ -250,14 +253,21 @@ def mf_fit_main(argv):
     from ..mf.tir import MagicFormula
     a = mf_fit_parser().parse_args(argv)
     if a.source is not None:
-        path = os.path.join(a.source, "rig.json")
+        docs = []
+        for src in a.source:
+            path = os.path.join(src, "rig.json")
+            try:
+                with open(path, encoding="utf-8") as fh:
+                    docs.append(json.load(fh)["results"]["flat_track"])
+            except (OSError, KeyError, ValueError) as exc:
+                print(f"--from {src}: no flat-track rig.json there ({exc})", file=sys.stderr)
+                return 2
+            print(f"flat track from {path}: {len(docs[-1]['points'])} points")
         try:
-            with open(path, encoding="utf-8") as fh:
-                doc = json.load(fh)["results"]["flat_track"]
-        except (OSError, KeyError, ValueError) as exc:
-            print(f"--from {a.source}: no flat-track rig.json there ({exc})", file=sys.stderr)
+            doc = _merge(docs, a.source)
+        except ValueError as exc:
+            print(f"--from: {exc}", file=sys.stderr)
             return 2
-        print(f"flat track from {path}: {len(doc['points'])} points")
     else:
         done = _sweep_and_write(a)
         if done is None:
@@ -269,7 +279,7 @@ def mf_fit_main(argv):
     size = str(doc.get("tire", {}).get("size", "tire")).replace("/", "_").replace(" ", "")
     name = a.name or f"shelltire_{size}.tir"
     tir = os.path.join(a.out, name)
-    write_flat_track_tir(tir, doc, mf, [f"flat-track source: {a.source or a.out}"])
+    write_flat_track_tir(tir, doc, mf, [f"flat-track source: {', '.join(a.source) if a.source else a.out}"])
     back = MagicFormula(tir)
     check = residuals(back.params, data)
     report = {"tir": tir, "FNOMIN [N]": mf.params["FNOMIN"], "convention": "ISO (MF-Tyre): alpha_ISO = -alpha of "
@@ -291,8 +301,41 @@ def mf_fit_main(argv):
               + "; ".join(f"{ch} {' '.join(n)}" for ch, n in bound.items()))
     if not a.no_plots:
         plots(a.out, doc, back.params, name="mf_fit.png")
+        plot_combined(a.out, doc, back.params, name="mf_fit_combined.png")
     print(f"wrote {tir} and {a.out}/mf_fit.json")
     return 0
+
+
+#: what the flat-track runs fitted together must share
+SAME = ("pressure [Pa]", "speed [m/s]", "rolling time step [s]", "mesh [around x across]")
+
+
+def _merge(docs, names):
+    """One flat-track result dict of several runs (``--from`` repeated): the points of all
+    (a point measured twice is taken from the first run), the loads of all; the runs must
+    share pressure, speed, time step, mesh and tire (a ValueError naming what differs)."""
+    first = docs[0]
+    for d, n in zip(docs[1:], names[1:]):
+        for k in SAME:
+            if d.get(k) != first.get(k):
+                raise ValueError(f"{n} differs from {names[0]} in {k}: {d.get(k)} against {first.get(k)}")
+        for k in ("name", "size", "source"):
+            if d.get("tire", {}).get(k) != first.get("tire", {}).get(k):
+                raise ValueError(f"{n} differs from {names[0]} in the tire's {k}: {d.get('tire', {}).get(k)} "
+                                 f"against {first.get('tire', {}).get(k)}")
+    if len(docs) == 1:
+        return first
+    out = dict(first)
+    seen, points = set(), []
+    for d in docs:
+        for p in d["points"]:
+            key = (p["Fz target [N]"], p["kappa"], p["alpha [deg]"], p["gamma [deg]"])
+            if key not in seen:
+                seen.add(key)
+                points.append(p)
+    out["points"] = points
+    out["loads [N]"] = sorted({float(f) for d in docs for f in d["loads [N]"]})
+    return out
 
 
 def _jsonable(v):
@@ -361,6 +404,56 @@ def plots(out, doc, params=None, name="flat_track.png"):
     fig.suptitle(f"Flat track, {doc['pressure [Pa]'] / 1e5:g} bar, {doc['speed [m/s]']:g} m/s, mesh {mesh[0]} x "
                  f"{mesh[1]}, dt {doc['rolling time step [s]']:g} s (tire_core.lateral's signs: alpha > 0 heading "
                  f"left)", fontsize=9)
+    fig.tight_layout()
+    path = os.path.join(out, name)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_combined(out, doc, params=None, name="flat_track_combined.png"):
+    """Combined slip: Fx, Fy, Mz and Mx against kappa at each fixed alpha of the
+    combined-slip points, with the pure kappa sweep (alpha = 0) for Fx, at each load;
+    with ``params`` (ISO) the file's combined-slip Fx and Fy.  None without combined
+    points or matplotlib."""
+    pts = [p for p in doc["points"] if p["gamma [deg]"] == 0 and not p.get("error")]
+    combos = sorted({(p["Fz target [N]"], p["alpha [deg]"]) for p in pts if p["kappa"] != 0 and p["alpha [deg]"] != 0})
+    if not combos:
+        return None
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    from ..mf import equations as E
+    curves = sorted({(L, 0.0) for L, _ in combos} | set(combos))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (L, a) in enumerate(curves):
+        sel = sorted((p for p in pts if p["Fz target [N]"] == L and p["alpha [deg]"] == a), key=lambda p: p["kappa"])
+        if len(sel) < 2:
+            continue
+        col = colours[i % len(colours)]
+        k = np.array([p["kappa"] for p in sel])
+        ok = np.array([p["settled"] for p in sel])
+        for ax, key in zip(axes.ravel(), ("Fx [N]", "Fy [N]", "Mz [N m]", "Mx [N m]")):
+            y = np.array([p[key] for p in sel])
+            ax.plot(k[ok], y[ok], "o-", color=col, ms=4, lw=0.8, label=f"rig {L:g} N, alpha {a:g} deg")
+            if (~ok).any():
+                ax.plot(k[~ok], y[~ok], "o", mfc="none", color=col, ms=7)
+            if params is not None and key in ("Fx [N]", "Fy [N]") and a != 0:
+                ks = np.linspace(k.min(), k.max(), 121)
+                fz = np.interp(ks, k, [p["Fz [N]"] for p in sel])
+                f = E.fx if key == "Fx [N]" else E.fy
+                ax.plot(ks, f(params, ks, -np.radians(a), fz), "--", color=col, lw=1.0, label="MF 6.1 file")
+    for ax, key in zip(axes.ravel(), ("Fx [N]", "Fy [N]", "Mz [N m]", "Mx [N m]")):
+        ax.set(xlabel="slip ratio kappa", ylabel=key, title=f"{key.split()[0]}(kappa) at fixed alpha, gamma = 0")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    mesh = doc.get("mesh [around x across]", ["?", "?"])
+    fig.suptitle(f"Combined slip, {doc['pressure [Pa]'] / 1e5:g} bar, {doc['speed [m/s]']:g} m/s, mesh {mesh[0]} x "
+                 f"{mesh[1]} (open markers: not settled; tire_core.lateral's alpha > 0 heading left)", fontsize=9)
     fig.tight_layout()
     path = os.path.join(out, name)
     fig.savefig(path, dpi=110)

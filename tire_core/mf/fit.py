@@ -25,15 +25,17 @@ of the stiffness and the peak, then the shifts and the rest); the fit says which
 
 4. with combined-slip points (kappa at a fixed alpha), on the fitted pure slip: the
    weighting Gxa of Fx (RBX1, RCX1, RBX2, REX1; RHX1 with slip angles of both signs) and
-   Gyk of Fy (RBY1, RCY1, RBY2, REY1, RHY1; RBY3 with both signs), 4.E50-4.E65; then
+   Gyk of Fy (RBY1, RCY1, RBY2, REY1, RHY1; RBY3 with both signs) with the kappa-induced
+   side force's size RVY1 (4.E66-4.E67; RVY5 1.9 and RVY6 10 held, the TNO sample file's),
+   with more than one load also RVY2 and RHY2, 4.E50-4.E67; then
    the lever of Fx in Mz, SSZ1-2 (4.E76), Mz at the equivalent slip angles (4.E71-4.E78).
 
 Not fitted (0): the camber terms that need cornering and camber together (PDY3, PEY3-5,
 PKY3, PKY5, PVY3-4, QBZ5-6, QDZ3-4, QEZ3-5, QHZ3-4), PDX3, PEX3, QBZ3, QBZ9-10
 (with Br = 0 the residual moment is Dr, constant in alpha: the default tire's is
 about zero), the pressure terms (one pressure: INFLPRES = NOMPRES); of combined slip
-RBX3, REX2, RBY4, REY2, RHY2, the kappa-induced side force RVY1-6 and the camber terms
-SSZ3-4.
+RBX3, REX2, RBY4, REY2, RVY3-4 (camber, and the fall with alpha, which needs more than
+one slip angle) and the camber terms SSZ3-4.
 At alpha = 0 the camber thrust of MF 6.1 is ``Kyg0 gamma`` to first order whatever
 PVY3 is (4.E27-4.E29), so PVY3 is left at 0 and PKY6 carries it.
 """
@@ -63,13 +65,19 @@ BOUNDS = {
     "RBX1": (13.0, 0.0, 100.0), "RBX2": (9.7, -50.0, 50.0), "RCX1": (1.0, 0.3, 2.0), "REX1": (0.0, -10.0, 1.0),
     "RHX1": (0.0, -0.05, 0.05),
     "RBY1": (10.6, 0.0, 100.0), "RBY2": (7.9, -50.0, 50.0), "RBY3": (0.0, -0.2, 0.2), "RCY1": (1.05, 0.3, 2.0),
-    "REY1": (0.0, -10.0, 1.0), "RHY1": (0.0, -0.05, 0.05),
+    "REY1": (0.0, -10.0, 1.0), "RHY1": (0.0, -0.05, 0.05), "RHY2": (0.0, -0.05, 0.05),
+    # the kappa-induced side force (4.E66-4.E67): its size and load dependence fitted, its
+    # shape in kappa held at the sample file's RVY5 1.9, RVY6 10 (fitting them from four
+    # slips would take the shape of the round-off); RVY4 (its fall with alpha) needs
+    # more than one slip angle and stays 0
+    "RVY1": (0.0, -0.5, 0.5), "RVY2": (0.0, -0.5, 0.5), "RVY5": (1.9, 1.9, 1.9), "RVY6": (10.0, 10.0, 10.0),
     "SSZ1": (0.0, -0.2, 0.2), "SSZ2": (0.0, -0.5, 0.5),
 }
 
 
 #: the combined-slip coefficients the fit can take (absent, i.e. 0, without combined-slip points)
-COMBINED = ("RBX1", "RBX2", "RCX1", "REX1", "RHX1", "RBY1", "RBY2", "RBY3", "RCY1", "REY1", "RHY1", "SSZ1", "SSZ2")
+COMBINED = ("RBX1", "RBX2", "RCX1", "REX1", "RHX1", "RBY1", "RBY2", "RBY3", "RCY1", "REY1", "RHY1", "RHY2", "RVY1",
+            "RVY2", "RVY5", "RVY6", "SSZ1", "SSZ2")
 
 
 @dataclass
@@ -179,7 +187,8 @@ PRIORITY = ("PKX1", "PDX1", "PCX1", "PEX1", "PKX2", "PDX2", "PVX1", "PHX1", "PEX
             "PKY4",
             "QDZ1", "QBZ1", "QCZ1", "QEZ1", "QDZ8", "QDZ2", "QBZ2", "QHZ1", "QDZ6", "QEZ2", "QDZ9", "QDZ10", "QHZ2",
             "QDZ7", "QDZ11",
-            "RBX1", "RCX1", "RBX2", "REX1", "RHX1", "RBY1", "RCY1", "RBY2", "REY1", "RHY1", "RBY3", "SSZ1", "SSZ2")
+            "RBX1", "RCX1", "RBX2", "REX1", "RHX1", "RBY1", "RCY1", "RBY2", "REY1", "RHY1", "RBY3", "RVY1", "RVY2", "RHY2",
+            "SSZ1", "SSZ2")
 
 
 def _select(names, n_points, fix):
@@ -328,7 +337,9 @@ def _fit_combined(d, params, fix, fitted, cost, report):
     names = ["RBX1", "RCX1", "RBX2", "REX1"] + (["RHX1"] if both else [])
     _fit_channel("Fx combined", lambda p: E.fx(p, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c),
                  _select(names, d.kappa_c.size, fix), params, fix, d.fx_c, d.load_c, fitted, cost, report)
-    names = ["RBY1", "RCY1", "RBY2", "REY1", "RHY1"] + (["RBY3"] if both else [])
+    names = ["RBY1", "RCY1", "RBY2", "REY1", "RHY1", "RVY1"] + (["RBY3"] if both else [])
+    if np.unique(d.load_c).size > 1:
+        names += ["RVY2", "RHY2"]       # their load dependence
     _fit_channel("Fy combined", lambda p: E.fy(p, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c),
                  _select(names, d.kappa_c.size, fix), params, fix, d.fy_c, d.load_c, fitted, cost, report)
     _fit_channel("Mz combined", lambda p: E.mz(p, d.kappa_c, d.alpha_c, d.fz_c, d.gamma_c),
