@@ -27,6 +27,20 @@ def test_condensation_equals_reduced_stiffness(p):
     assert np.allclose(Gs, [p["G13"], p["G23"]], rtol=1e-12)
 
 
+@pytest.mark.parametrize("p", [TREAD, SIDEWALL, dict(E1=6e6, E2=6e6, E3=6e6, nu12=0.49, nu13=0.49, nu23=0.49,
+                                                     G12=2.0134e6, G13=2.0134e6, G23=2.0134e6)],
+                         ids=["tread", "sidewall", "rubber"])
+def test_the_stiffnesses_are_symmetric_bit_for_bit(p):
+    """The 3D stiffness and the condensed Q are exactly symmetric, whatever LAPACK's
+    inverse of the compliance does with the last bit on this CPU (a laminate of one
+    centred layer is then A = Q h bit for bit)."""
+    m = Orthotropic(**p)
+    C = m.stiffness3d()
+    Q, _ = m.plane_stress()
+    assert np.array_equal(C, C.T) and np.array_equal(Q, Q.T)
+    assert np.allclose(C @ m.compliance(), np.eye(6), rtol=0, atol=1e-12)
+
+
 def test_isotropic_condensation_is_plane_stress_hooke():
     """Isotropic: Q = E/(1-nu^2) [[1, nu, 0], [nu, 1, 0], [0, 0, (1-nu)/2]]."""
     E, nu = 2.1e11, 0.3

@@ -77,8 +77,12 @@ class Orthotropic:
         return S
 
     def stiffness3d(self):
-        """3D stiffness, the inverse of :meth:`compliance`."""
-        return np.linalg.inv(self.compliance())
+        """3D stiffness, the inverse of :meth:`compliance`, symmetrised: LAPACK's inverse
+        of the symmetric compliance is symmetric only to round-off, and which way the last
+        bit falls depends on the CPU (on an AMD EPYC C12 and C21 of the rubber differed by
+        one ulp, so that a single centred layer no longer gave A = Q h bit for bit)."""
+        C = np.linalg.inv(self.compliance())
+        return 0.5 * (C + C.T)
 
     def plane_stress(self):
         """In-plane stiffness after the condensation S^33 = 0, eq. (6).
