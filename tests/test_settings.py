@@ -65,7 +65,7 @@ def test_the_old_module_constants_are_the_settings_defaults():
     s = Settings()
     assert experiments.DEFAULT_PENALTY == s.contact.penalty == 2.0e9
     assert experiments.DEFAULT_CONTACT_POINTS == rolling.DEFAULT_DYNAMIC_CONTACT_POINTS == 4
-    assert scenarios.DEFAULT_CONTACT_POINTS == 8 and scenarios.DEFAULT_MESH == (128, 20)
+    assert scenarios.DEFAULT_CONTACT_POINTS == 8 and scenarios.DEFAULT_MESH == (128, 24)
     assert rolling.DEFAULT_FRICTION == 1.0 and rolling.DEFAULT_DAMPING == 1.5e-4 and rolling.DEFAULT_RTOL == 1e-3
     assert force_element.DEFAULT_STEP == 1e-4 and force_element.MAX_RIM_ACCELERATION == 1e3
     assert vehicle.GRAVITY == force_element.STANDARD_GRAVITY == 9.80665

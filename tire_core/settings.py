@@ -301,10 +301,11 @@ def mesh_argument(text):
 #: the standalone solver's mesh (tire_core.tire.build_tire, the CLIs)
 TIRE_CORE_MESH = MeshSettings(96, 20)
 #: the FMU's and the co-simulation's mesh, with :data:`COSIM_SETTINGS`: the cheapest
-#: setting of the free-spin cleat study (bench/bench_fmu_cleat.py; the README table
-#: 'Accuracy and cost') whose Fz and Fx are within 3 % and 10 % of the 256 x 24
-#: reference: 16 mm elements around the tread, 20 across (Fz needs them), 17,920 unknowns
-COSIM_MESH = MeshSettings(128, 20)
+#: setting of the cleat study on the calibrated tire (bench/bench_fmu_cleat.py, both
+#: rigs; the README table 'Accuracy and cost') whose Fz and Fx are within 3 % and 10 %
+#: of the 256 x 24 reference: 16 mm elements around the tread, 24 across (Fz needs them:
+#: 128 x 20 was 3.7-4.0 % off in Fz, 128 x 24 2.5-2.8 %), 16,000 unknowns (128 x 20: 13,440)
+COSIM_MESH = MeshSettings(128, 24)
 
 #: FMU parameter name -> dotted setting name
 FMU_NAMES = {
