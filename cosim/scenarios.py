@@ -23,6 +23,7 @@ import json
 import math
 import os
 import time
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -393,7 +394,8 @@ def run(name, road, t_end, speed, out=None, drop_height=None, x0=0.0, vehicle=No
     summary["first step wall [s]"] = t_first
     if not direct:
         summary["FMU initialization stages"] = tire.stages()
-    summary["Fx caveat"] = fx_caveat(params)
+    # a drop on flat ground has no Fx to speak of (its noise is 1e-8 of the weight)
+    summary["Fx caveat"] = fx_caveat(params) if drop_height is None else ""
     if every:
         from tire_core.vtk_output import read_series
         n_frames = len(read_series(pvd)) if pvd.is_file() else 0
@@ -472,7 +474,9 @@ def summarize(name, rec, master, vehicle, t_init, speed=None, params=None, passa
                     f"not settled {settle['cap']:g} s after the cleat left the tire (the cap): the run stops there")
         s["settled Fz (mean over the last window) [N]"] = float(Fz[last].mean())
     elif drop:
-        s["final Fz [N]"] = float(Fz[-1])
+        s["end"] = (f"the duration asked for, {t[-1]:.3g} s: the landing and the body's first bounces, not a "
+                    f"settled state (the body bounces at about 1-1.5 Hz; give a longer duration to see it settle)")
+        s["Fz at the end [N]"] = float(Fz[-1])
     else:
         s["end"] = "the distance asked for (the excitation goes on to the end: no settled value)"
     s.update({
@@ -530,8 +534,8 @@ def plot_record(rec, path, title="", caveat="", passage=None, x0=0.0, cleat_x=No
         a.set_ylabel(label)
         a.grid(True, alpha=0.3)
     if caveat:
-        ax[1].text(0.01, 0.97, caveat, transform=ax[1].transAxes, va="top", fontsize=7, color="C3",
-                   bbox=dict(facecolor="white", alpha=0.8, edgecolor="C3"))
+        ax[1].text(0.01, 0.97, textwrap.fill(caveat, 110), transform=ax[1].transAxes, va="top", fontsize=7,
+                   color="C3", bbox=dict(facecolor="white", alpha=0.8, edgecolor="C3"))
     moving = len(x) > 1 and np.all(np.diff(x) > 0)
     if passage is not None and moving:
         for k, (xe, label) in enumerate(zip(passage, ("cleat enters the tire", "cleat leaves the tire"))):
@@ -544,8 +548,8 @@ def plot_record(rec, path, title="", caveat="", passage=None, x0=0.0, cleat_x=No
     ax[-1].set_xlabel("t [ms]")
     if moving:
         ref = cleat_x if cleat_x is not None else x[0]
-        sec = ax[0].secondary_xaxis("top", functions=(lambda tt: np.interp(tt, t, x - ref),
-                                                      lambda xx: np.interp(xx, x - ref, t)))
+        sec = ax[0].secondary_xaxis("top", functions=(lambda tt: _extrapolating(tt, t, x - ref),
+                                                      lambda xx: _extrapolating(xx, x - ref, t)))
         sec.set_xlabel("wheel centre x − cleat centre [m]" if cleat_x is not None else "distance travelled [m]")
     fig.suptitle(title + "\nwheel forces on the rim (ISO 8855), vertical accelerations, tire deflection", fontsize=9)
     if note:
@@ -554,6 +558,19 @@ def plot_record(rec, path, title="", caveat="", passage=None, x0=0.0, cleat_x=No
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _extrapolating(q, xp, fp):
+    """np.interp, but continued beyond the ends along the first and last segments (not
+    held at the end values): a secondary axis maps the plot's margins too, and a clamped
+    map put the ticks there at the wrong places."""
+    q = np.asarray(q, float)
+    out = np.interp(q, xp, fp)
+    if len(xp) >= 2:
+        lo, hi = q < xp[0], q > xp[-1]
+        out = np.where(lo, fp[0] + (q - xp[0]) * (fp[1] - fp[0]) / (xp[1] - xp[0]), out)
+        out = np.where(hi, fp[-1] + (q - xp[-1]) * (fp[-1] - fp[-2]) / (xp[-1] - xp[-2]), out)
+    return out
 
 
 # -- the scenarios ---------------------------------------------------------------------------

@@ -272,6 +272,18 @@ def test_plot_has_own_axes_markers_and_a_distance_axis(cleat_run, tmp_path, monk
     matplotlib.pyplot.close("all")
 
 
+def test_the_distance_axis_continues_into_the_plot_margins():
+    """The distance axis maps the whole time axis, its margins beyond the first and last
+    sample too: at a constant speed it is linear everywhere (a clamped np.interp put the
+    margin ticks 0.08 m and 0.17 m from their neighbours instead of 0.5 m)."""
+    t = np.linspace(0.0, 400.0, 41)                  # [ms]
+    x = 0.25 + 5.5e-3 * t                            # [m], 20 km/h
+    q = np.array([-20.0, 0.0, 200.0, 400.0, 420.0])
+    assert np.allclose(sc._extrapolating(q, t, x), 0.25 + 5.5e-3 * q, rtol=0, atol=1e-12)
+    assert np.allclose(sc._extrapolating(0.25 + 5.5e-3 * q, x, t), q, rtol=0, atol=1e-9)
+    assert sc._extrapolating(np.array([-20.0]), t, x)[0] < x[0]
+
+
 # -- point 4: the deflection as the cleat passes under the centre ------------------------------
 def test_deflection_has_no_jump_as_the_cleat_passes_under_the_centre(cleat_run):
     rec = cleat_run.record
@@ -316,6 +328,9 @@ def test_drop_starts_consistently_and_reports_the_landing():
     assert np.allclose(zu[air], zu[0] - 0.5 * g * t0[air] ** 2, atol=2e-5)
     assert 0.0 < s["touchdown [s]"] < 0.12
     assert "peak |a_u| after touchdown [m/s^2]" in s and "peak |a_u| [m/s^2]" not in s
+    # a run of a fixed duration claims no settled value, and says so
+    assert "final Fz [N]" not in s and "not a settled state" in s["end"] and "Fz at the end [N]" in s
+    assert s["Fx caveat"] == ""                               # a drop has no Fx to caveat
     t = rec.array("t [s]")
     late = t >= s["touchdown [s]"]
     assert s["peak |a_u| after touchdown [m/s^2]"] == pytest.approx(np.abs(rec.array("a_u [m/s^2]")[late]).max())
