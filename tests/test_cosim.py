@@ -215,6 +215,7 @@ def test_cli_writes_csv_plot_and_summary(fmu_file, tmp_path, capsys):
         main(["drop", "--tire", "nosuch.toml", "--fmu", str(fmu_file)])
     err = capsys.readouterr().err
     assert "argument --tire: cannot read tire definition 'nosuch.toml'" in err
+    assert "calibrated, paper, layered" in err            # what would be valid
     rc = main(["sine", "--tire", "paper", "--speed", "20", "--distance", "0.01", "--mesh", "24x6", "--fmu",
                str(fmu_file), "--out", str(tmp_path / "paper"), "--no-progress"])
     assert rc == 0

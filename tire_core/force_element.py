@@ -330,8 +330,9 @@ class TireForceElement(TireOnRim):
                 f"off theirs ({np.round(ve, 4).tolist()} m/s, {np.round(we, 4).tolist()} rad/s). Over the step of "
                 f"{h:.3g} s that needs {acc:.3g} m/s^2 and {alpha:.3g} rad/s^2, beyond the plausible "
                 f"{self.max_rim_acceleration:g} m/s^2 and {self.max_rim_angular_acceleration:g} rad/s^2 "
-                f"(max_rim_acceleration, max_rim_angular_acceleration). The inputs must be the rim's state at the "
-                f"communication point, with the velocities (rim.lin_vel, rim.ang_vel) that carry it to the next")
+                f"(solver.max_rim_acceleration, solver.max_rim_angular_acceleration). The inputs must be the rim's "
+                f"state at the communication point, with the velocities (rim.lin_vel, rim.ang_vel) that carry it "
+                f"to the next communication point.")
         # the bead nodes start the step with the velocity of the rim motion (that of the
         # blend at t0, the last step's end velocity).  Left to the midpoint recursion
         # (V1 = 2 dX/dt - V0) they would ring, and the ringing would enter the rim

@@ -56,8 +56,9 @@ def _inputs():
         for c in comps:
             name = f"rim.{group}.{c}"
             out.append(Variable(name, REAL, INPUT, unit, f"{text} {c}, global frame", start.get(name, 0.0)))
-    out.append(Variable("rim.drive_torque", REAL, INPUT, "N.m", "drive (> 0) or brake (< 0) torque on the wheel "
-                        "about its axle, held over the step; with rim.spin = free only (with the input spin it must "
+    out.append(Variable("rim.drive_torque", REAL, INPUT, "N.m", "torque on the wheel about its axle, > 0 driving "
+                        "forward, held over the step: a signed torque (a brake that holds the wheel at lock-up "
+                        "is the master's to model, by the sign of rim.spin_rate); with rim.spin = free only (with the input spin it must "
                         "be 0: the master applies its torques to its own wheel)", 0.0))
     return out
 

@@ -348,7 +348,8 @@ def load_definition(path=None, size=None):
             with open(path, encoding="utf-8") as fh:
                 text = fh.read()
         except OSError as exc:
-            raise ModelError(f"cannot read tire definition {path!r}: {exc.strerror}") from None
+            raise ModelError(f"cannot read tire definition {path!r}: {exc.strerror}; give a TOML file's path or "
+                             f"a bundled tire by name: {', '.join(BUNDLED)}") from None
         source = str(path)
     try:
         data = tomllib.loads(text)

@@ -58,7 +58,7 @@ def _changes(text):
 
 
 def parser():
-    ap = argparse.ArgumentParser(prog="python -m tire_core.rig", description=__doc__.splitlines()[0],
+    ap = argparse.ArgumentParser(prog="python -m tire_core.rig", description=__doc__.split("\n\n")[0].replace("\n", " ").replace("``", "'"),
                                  epilog="subcommands: flat-track (steady-state slip, slip angle, camber and load "
                                         "sweeps), mf-fit (the Magic Formula 6.1 .tir file from them); "
                                         "python -m tire_core.rig flat-track --help")
