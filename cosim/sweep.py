@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tire_core.rig import parallel as P
 from tire_core.settings import COSIM_SETTINGS
 
 from . import scenarios as sc
@@ -68,25 +69,9 @@ DEFAULT_PRESSURE = float(COSIM_SETTINGS.pressure.inflation)
 CLEAT_OPTIONS = ("width", "approach", "beyond", "coupling", "iterate")
 #: how often [s] the bar's running count is refreshed while no case finishes
 POLL = 1.0
-#: the environment of the local cluster's worker processes: one process per core,
-#: one thread each, so no kernel threads on top (numba's parallel kernels, BLAS, MKL)
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-              "OPENBLAS_NUM_THREADS": "1"}
-#: the Dask configuration of the local cluster (bench/bench_sweep.py measures each):
-#:
-#: * ``WORKER_ENV`` is set before a worker process is spawned (``pre-spawn-environ``):
-#:   given as the nanny's ``env`` it came too late for numba, which the spawned process
-#:   imports with the parent's main module before the nanny applies it (the workers ran
-#:   numba with one thread per core);
-#: * without Dask's ``MALLOC_TRIM_THRESHOLD_=65536``: glibc then gives freed memory
-#:   back to the system so eagerly that a case took 3x the page faults and 3.5x the
-#:   system time (1.0 s more CPU in a 5 s case, 48 x 10); a threshold set in the
-#:   shell is kept;
-#: * without the worker's statistical profiler, whose thread samples the running
-#:   case's stack every 10 ms (0.3-0.5 s CPU per 5 s case; the dashboard's profile page
-#:   stays empty).
-WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV, MALLOC_TRIM_THRESHOLD_=None),
-                 "distributed.worker.profile.enabled": False}
+#: the local workers' environment and Dask configuration, shared with the flat track's
+#: runner (tire_core.rig.parallel, which documents them; bench/bench_sweep.py measures each)
+WORKER_ENV, WORKER_CONFIG = P.WORKER_ENV, P.WORKER_CONFIG
 #: what a case's failure is called in its error.json (anything else is recorded too)
 EXPECTED_FAILURES = ("CosimError", "TireError", "ValueError", "RuntimeError", "KilledWorker")
 
@@ -359,52 +344,15 @@ def _local_cluster(workers, dashboard_address=":8787"):
     at once (``allowed-failures: 0``).  The nanny sets the workers' environment in this
     process's before it spawns them; it is put back afterwards."""
     distributed = require_dask()
-    import dask
     from dask.system import CPU_COUNT
     n = CPU_COUNT if workers is None else int(workers)
     if n < 1:
         raise ValueError(f"workers = {workers!r} must be an integer >= 1")
-    with dask.config.set(dict(WORKER_CONFIG, **{"distributed.scheduler.allowed-failures": 0})), _own_environ():
-        # the nanny keeps a shallow copy of the configuration for the workers it restarts:
-        # the nested settings come back to their defaults when the ``with`` ends, so the
-        # worker's own are given as its ``config`` too (dotted keys, set in the worker)
-        return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                        dashboard_address=dashboard_address, config=dict(WORKER_CONFIG))
+    return P.local_cluster(distributed, n, dashboard_address)
 
 
-#: what Dask's nanny writes into the environment of the process that runs it (its
-#: ``pre-spawn-environ``, besides those of the configuration)
-NANNY_ENVIRON = tuple(WORKER_ENV) + ("MALLOC_TRIM_THRESHOLD_", "PYTHONHASHSEED")
-
-
-def _nanny_environ():
-    """The values (None: unset) of the environment variables a nanny writes here."""
-    import dask
-    keys = set(NANNY_ENVIRON) | set(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
-    return {k: os.environ.get(k) for k in sorted(keys)}
-
-
-class _own_environ:
-    """Put back on leaving this process's environment variables that a nanny writes
-    (:data:`NANNY_ENVIRON` and the configuration's ``pre-spawn-environ``) as they were
-    on entering, or in ``saved``.  Dask's nanny sets the workers' environment in the
-    process that runs it, at the start and whenever it restarts a worker that died:
-    later subprocesses, such as a serial run, would inherit the workers' settings."""
-
-    def __init__(self, saved=None):
-        self.saved = saved
-
-    def __enter__(self):
-        if self.saved is None:
-            self.saved = _nanny_environ()
-        return self.saved
-
-    def __exit__(self, *exc):
-        for k, v in self.saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+NANNY_ENVIRON = P.NANNY_ENVIRON
+_nanny_environ, _own_environ = P.nanny_environ, P.own_environ
 
 
 def run_sweep(cases, out, fmu=None, scheduler=None, workers=None, progress=True, plot=True, on_case=None,

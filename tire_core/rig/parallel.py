@@ -3,7 +3,7 @@
 :func:`~tire_core.rig.flattrack.flat_track` with ``workers`` > 1 or a ``scheduler``
 sends its points here.  The engine is the one the scenario sweeps use (cosim.sweep,
 issue 18): a :class:`distributed.LocalCluster` of ``workers`` processes, one thread
-each (numba, BLAS and OpenMP held to one thread in them, :data:`WORKER_ENV`), or an
+each (numba, BLAS and OpenMP held to one thread in them, :data:`WORKER_CONFIG`), or an
 existing cluster at ``scheduler`` ("tcp://host:8786"), whose workers need ShellTire
 installed (``pip install -e ".[sweep]"``).
 
@@ -36,6 +36,25 @@ from ..errors import ModelError
 #: thread each, so no kernel threads on top (numba's parallel kernels, BLAS, OpenMP)
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "OPENBLAS_NUM_THREADS": "1"}
+#: the Dask configuration of a local cluster, here and in the scenario sweeps
+#: (cosim.sweep; bench/bench_sweep.py measures each):
+#:
+#: * ``WORKER_ENV`` is set before a worker process is spawned (``pre-spawn-environ``):
+#:   given as the nanny's ``env`` it came too late for numba, which the spawned process
+#:   imports with the parent's main module before the nanny applies it (the workers ran
+#:   numba with one thread per core);
+#: * without Dask's ``MALLOC_TRIM_THRESHOLD_=65536``: glibc then gives freed memory
+#:   back to the system so eagerly that a case took 3x the page faults and 3.5x the
+#:   system time (1.0 s more CPU in a 5 s case, 48 x 10); a threshold set in the
+#:   shell is kept;
+#: * without the worker's statistical profiler, whose thread samples the running
+#:   case's stack every 10 ms (0.3-0.5 s CPU per 5 s case; the dashboard's profile page
+#:   stays empty).
+WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ": dict(WORKER_ENV, MALLOC_TRIM_THRESHOLD_=None),
+                 "distributed.worker.profile.enabled": False}
+#: what Dask's nanny writes into the environment of the process that runs it (its
+#: ``pre-spawn-environ``, besides those of the configuration)
+NANNY_ENVIRON = tuple(WORKER_ENV) + ("MALLOC_TRIM_THRESHOLD_", "PYTHONHASHSEED")
 #: a scheduler address: protocol://host:port (Dask's protocols)
 ADDRESS = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://[^\s/:]+(:\d{1,5})?$")
 #: how long the client waits for a scheduler to answer [s]
@@ -107,11 +126,48 @@ def run_task(spec, entry, options):
     return run_entry(worker_rig(spec), entry, options), os.getpid()
 
 
-def _local_cluster(distributed, workers, dashboard_address):
+def local_cluster(distributed, workers, dashboard_address):
+    """A LocalCluster of ``workers`` processes, one thread each, configured by
+    :data:`WORKER_CONFIG`, whose scheduler hands a dead worker's task back at once
+    (``allowed-failures: 0``).  The nanny sets the workers' environment in this
+    process's before it spawns them; it is put back afterwards (:class:`own_environ`)."""
     import dask
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+    with dask.config.set(dict(WORKER_CONFIG, **{"distributed.scheduler.allowed-failures": 0})), own_environ():
+        # the nanny keeps a shallow copy of the configuration for the workers it restarts:
+        # the nested settings come back to their defaults when the ``with`` ends, so the
+        # worker's own are given as its ``config`` too (dotted keys, set in the worker)
         return distributed.LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                        dashboard_address=dashboard_address, env=dict(WORKER_ENV))
+                                        dashboard_address=dashboard_address, config=dict(WORKER_CONFIG))
+
+
+def nanny_environ():
+    """The values (None: unset) of the environment variables a nanny writes here."""
+    import dask
+    keys = set(NANNY_ENVIRON) | set(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    return {k: os.environ.get(k) for k in sorted(keys)}
+
+
+class own_environ:
+    """Put back on leaving this process's environment variables that a nanny writes
+    (:data:`NANNY_ENVIRON` and the configuration's ``pre-spawn-environ``) as they were
+    on entering, or in ``saved``.  Dask's nanny sets the workers' environment in the
+    process that runs it, at the start and whenever it restarts a worker that died:
+    later subprocesses, such as a serial run, would inherit the workers' settings."""
+
+    def __init__(self, saved=None):
+        self.saved = saved
+
+    def __enter__(self):
+        if self.saved is None:
+            self.saved = nanny_environ()
+        return self.saved
+
+    def __exit__(self, *exc):
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def run_points(rig, entries, options, workers=1, scheduler=None, progress=None, say=print,
@@ -125,8 +181,9 @@ def run_points(rig, entries, options, workers=1, scheduler=None, progress=None, 
     distributed = require_distributed()
     w0 = time.perf_counter()
     cluster = None
+    environ = nanny_environ()
     if scheduler is None:
-        cluster = _local_cluster(distributed, n, dashboard_address)
+        cluster = local_cluster(distributed, n, dashboard_address)
         client = distributed.Client(cluster)
     else:
         try:
@@ -167,9 +224,11 @@ def run_points(rig, entries, options, workers=1, scheduler=None, progress=None, 
                   "scheduler": "local" if cluster is not None else scheduler, "dashboard": link,
                   "worker processes used": len(pids), "wall [s]": time.perf_counter() - w0}
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        # a local nanny that restarted a dead worker wrote the workers' environment here again
+        with own_environ(environ):
+            client.close()
+            if cluster is not None:
+                cluster.close()
     return points, runner
 
 
