@@ -64,9 +64,35 @@ Mz, 2 % plus the force tolerance at a 20 mm lever),
             assert abs(p[f"drift {ch}"]) <= 0.02 * abs(p[ch]) + floor
         assert abs(p["drift Mz [N m]"]) <= 0.02 * abs(p["Mz [N m]"]) + (floor + 0.02 * abs(p["Fy [N]"])) * 0.02
         assert p["distance [m]"] >= 1.2 - 1e-9
-        assert p["Fz [N]"] == pytest.approx(LOAD, rel=0.08)         # 24 x 6: the rolling patch differs
-        assert p["static Fz [N]"] == pytest.approx(LOAD, rel=0.01)  # the press-down hits the target
+        assert p["Fz [N]"] == pytest.approx(LOAD, rel=0.08)         # under slip the held deflection's Fz moves
     assert res["all settled"]
+
+
+def test_the_load_control_puts_the_free_rolling_tire_on_the_target_load(sweep):
+    """Load control "rolling" (the default): per camber a calibration roll at the static
+    press's deflection (whose static Fz is the target within load_control's 0.5 %) carried
+    more than the target rolling (+1.4 % upright, +3.9 % at 2 deg on 24 x 6); the points then
+    roll at the deflection one Newton step on it gives, and their free-rolling Fz is on the
+    target within 1 % (twice the static press's tolerance), closer than before."""
+    _, res, _ = sweep
+    cal = {c["gamma [deg]"]: c for c in res["settings"]["load control calibration"]}
+    assert res["settings"]["load control"] == "rolling" and sorted(cal) == [-2.0, 0.0, 2.0]
+    for g, c in cal.items():
+        assert not c["error"] and c["static Fz [N]"] == pytest.approx(LOAD, rel=FT.LOAD_TOL)
+        free = _points(res, kappa=0.0, **{"alpha [deg]": 0.0, "gamma [deg]": g})
+        assert len(free) == 1 and free[0]["deflection [m]"] == c["rolling deflection [m]"]
+        fz = free[0]["Fz [N]"]
+        assert fz == pytest.approx(LOAD, rel=0.01), (g, fz)
+        assert abs(fz - LOAD) < abs(c["rolling Fz there [N]"] - LOAD)
+        # the rolling tire carries more than the static press at the same deflection, so
+        # its deflection is less than the static one
+        assert c["rolling deflection [m]"] < c["static deflection [m]"]
+
+
+def test_an_unknown_load_control_is_refused_before_anything_runs():
+    from tire_core.errors import ModelError
+    with pytest.raises(ModelError, match="load_control = 'pid' is not one of rolling, static"):
+        FT.flat_track(Rig("paper", (24, 6), settings=RigSettings(dt=DT)), loads=[LOAD], load_control="pid")
 
 
 def test_a_point_too_short_to_settle_says_so():
@@ -150,10 +176,10 @@ def test_combined_slip_follows_the_friction_ellipse(sweep):
     """Issue 17 point 1, combined slip: at a fixed slip angle (3 deg) a growing slip ratio,
     driving or braking, takes lateral force away (|Fy| falls with |kappa|: the brush's
     sliding zone grows and the friction left for Fy shrinks); Fx keeps the sign of kappa
-    and, at |kappa| 0.1, the size of the pure-slip Fx within the settling tolerance (at 3
-    deg the brush law's combined slip takes 1-2 % of it, less than the window means
-    resolve on this mesh: measured -2901 N against -2936 N braking, 2250 N against 2300 N
-    driving); the resultant stays within mu Fz (the brush law's friction coefficient, 1.0
+    (how much the slip angle takes of it is not resolved here: at 3 deg the brush law
+    takes 1-2 %, and braking at kappa -0.1 this mesh is in a stick-slip limit cycle whose
+    Fx swings by +-2400 N about a mean that moved by 6 % with 0.2 mm of deflection); the
+    resultant stays within mu Fz (the brush law's friction coefficient, 1.0
     by default: tire_core.settings); signs of ISO 8855 as tire_core.lateral states them
     (Fx with kappa, Fy > 0 for alpha > 0)."""
     _, res, doc = sweep
@@ -168,13 +194,13 @@ def test_combined_slip_follows_the_friction_ellipse(sweep):
     for side in (1, -1):
         ks = [0.0] + [side * k for k in sorted(abs(k) for k in COMBINED_KAPPAS if k * side > 0)]
         f = [fy[k] for k in ks]
-        # each step down by more than the settling tolerance of Fy (2 % and 0.4 % of Fz)
-        assert all(a - b > 0.02 * a + 0.004 * LOAD and b > 0 for a, b in zip(f, f[1:])), (side, f)
+        # each step down by more than the two points' own uncertainty, the change of their
+        # Fy between their last two windows
+        u = [at[k]["drift Fy [N]"] for k in ks]
+        assert all(f[i] - f[i + 1] > u[i] + u[i + 1] and f[i + 1] > 0 for i in range(len(f) - 1)), (side, f, u)
     for k in COMBINED_KAPPAS:
         fx, fx_pure = at[k]["Fx [N]"], pure[k]["Fx [N]"]
         assert np.sign(fx) == np.sign(k) == np.sign(fx_pure)
-        if abs(k) >= 0.1:
-            assert abs(fx) == pytest.approx(abs(fx_pure), abs=0.02 * abs(fx_pure) + 0.004 * LOAD), (k, fx, fx_pure)
         # the friction ellipse: the resultant within mu Fz (2 % for the window means)
         assert np.hypot(fx, fy[k]) <= 1.02 * mu * at[k]["Fz [N]"]
     rows = list(csv.DictReader(open(sweep[0] / "flat_track_combined.csv")))

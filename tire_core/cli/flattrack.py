@@ -96,6 +96,10 @@ def _sweep_arguments(ap):
                     help=f"largest distance of a point [m] (default {FT.MAX_DISTANCE:g})")
     ap.add_argument("--window", type=_positive, default=FT.WINDOW,
                     help=f"averaging window of the settling check and the means [m] (default {FT.WINDOW:g})")
+    ap.add_argument("--load-control", choices=FT.LOAD_CONTROLS, default="rolling",
+                    help="rolling (default): a calibration roll per load and camber puts the free-rolling Fz on "
+                         "the target, every point of it rolls at that deflection; static: at the static press's "
+                         "deflection (rolling then carries more)")
     ap.add_argument("--tol", type=_positive, default=FT.TOL,
                     help=f"settling: largest relative change between the last two windows (default {FT.TOL:g})")
     ap.add_argument("--dt", type=_positive, default=RIG_DT, help=f"time step [s] (default {RIG_DT:g})")
@@ -169,7 +173,7 @@ def run_sweeps(a):
         res = FT.flat_track(rig, a.loads, a.kappas, a.alphas, a.gammas, a.pressure, a.speed, a.distance,
                             a.max_distance, a.window, a.tol, progress=cb, combined_alphas_deg=a.combined_alphas,
                             combined_kappas=a.combined_kappas, workers=a.workers, scheduler=a.scheduler,
-                            say=_say())
+                            say=_say(), load_control=a.load_control)
     finally:
         close()
     return res, rig, (time.perf_counter() - w, time.process_time() - c)
@@ -181,8 +185,8 @@ def _write_flat_track(out, res, rig, cost, a):
     write_csv(out, res)
     options = {"flat_track": {k: getattr(a, k) for k in ("loads", "kappas", "alphas", "gammas", "pressure", "speed",
                                                          "distance", "max_distance", "window", "tol", "dt",
-                                                         "combined_alphas", "combined_kappas", "workers",
-                                                         "scheduler")}}
+                                                         "load_control", "combined_alphas", "combined_kappas",
+                                                         "workers", "scheduler")}}
     write_json(out, rig, {"flat_track": res}, {"flat_track": cost}, options)
 
 
@@ -196,6 +200,15 @@ def _n(v, scale=1.0, digits=2):
 def summary(doc):
     """The characteristic numbers and the settling, one line each (from the result dict)."""
     lines = []
+    st = doc.get("settings") or {}
+    cal = st.get("load control calibration") or []
+    if cal:
+        lines.append("load control rolling: the free-rolling Fz at the static deflection " + ", ".join(
+            f"{c['rolling Fz there [N]']:.0f} N for {c['Fz target [N]']:g} N"
+            + (f" at {c['gamma [deg]']:g} deg" if c["gamma [deg]"] else "") for c in cal)
+            + "; every point rolled at the deflection that corrects it")
+    elif st.get("load control") == "static":
+        lines.append("load control static: every point at the static press's deflection (the rolling Fz differs)")
     for c in doc["characteristic"]:
         lines.append(f"Fz {c['Fz target [N]']:.0f} N (measured {_n(c['Fz measured [N]'], digits=0)}): "
                      f"Kx/Fz {_n(c['Kx/Fz'])}, Ky {_n(c['Ky [N/rad]'], 1e-3, 1)} kN/rad, Ky/Fz "

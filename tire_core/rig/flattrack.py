@@ -20,8 +20,11 @@ target load: first from the press-down curve onto flat ground (:meth:`Rig.deflec
 <tire_core.rig.context.Rig.deflection_at>` upright; the same curve of the cambered tire,
 pressed from its own first contact, for gamma != 0), then corrected by secant steps on
 the static press the point rolls from until it carries the target within
-:data:`LOAD_TOL`; the rolling Fz is measured and reported per point (it differs from the
-static one by the rolling's change of the patch).
+:data:`LOAD_TOL`.  The rolling tire carries more than that (12-17 % on the calibrated
+tire, 48 x 10), so by default (:func:`flat_track` ``load_control="rolling"``) a
+calibration roll per load and camber at that deflection measures the free-rolling Fz,
+and the points roll at the deflection one Newton step on it gives
+(:func:`rolling_deflection`).  The rolling Fz is measured and reported per point.
 
 Reuse between points: every point starts from the inflated tire of the rig (one static
 inflation per pressure) and from its static press-down to the deflection (one per
@@ -267,7 +270,7 @@ class FlatPoint:
 def failed_point(entry, exc, wall=0.0, cpu=0.0):
     """The record of a plan ``entry`` (sweep, load, kappa, alpha, gamma) whose run raised
     ``exc`` (an exception, or its message): NaN loads, not settled, the error kept."""
-    sweep, load, k, a, g = entry
+    sweep, load, k, a, g = entry[:5]
     nan3 = np.full(3, np.nan)
     msg = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
     return FlatPoint(sweep, float(load), float(k), float(a), float(g), float("nan"), float("nan"), nan3, nan3.copy(),
@@ -347,14 +350,21 @@ def check_point(load, kappa=0.0, alpha=0.0, gamma=0.0):
 
 def point(rig, load, kappa=0.0, alpha=0.0, gamma=0.0, pressure=FLAT_PRESSURE, speed=FLAT_SPEED, sweep="",
           distance=DISTANCE, max_distance=MAX_DISTANCE, window=WINDOW, tol=TOL, floor_share=FLOOR_SHARE,
-          progress=None, keep_history=True):
+          progress=None, keep_history=True, deflection=None):
     """One steady-state point: the axle at the static deflection of ``load`` [N] (of the
-    cambered tire), the rim yawed by ``alpha`` and cambered by ``gamma`` [rad], spun at
-    ``kappa`` relative to free rolling, rolled until it settles (:func:`roll_point`)."""
+    cambered tire), or at ``deflection`` [m] below first contact if given (the rolling
+    load control of :func:`flat_track`), the rim yawed by ``alpha`` and cambered by
+    ``gamma`` [rad], spun at ``kappa`` relative to free rolling, rolled until it settles
+    (:func:`roll_point`)."""
     rig = as_rig(rig)
     check_point(load, kappa, alpha, gamma)
     w0, c0 = time.perf_counter(), time.process_time()
-    d, _ = load_control(rig, pressure, load, gamma)
+    if deflection is None:
+        d, _ = load_control(rig, pressure, load, gamma)
+    else:
+        d = float(deflection)
+        if not (np.isfinite(d) and d > 0):
+            raise ModelError(f"deflection = {deflection!r} m must be finite and > 0")
     s0 = _free_slip(rig, pressure, load, speed)
     spin = (1.0 + s0) * (1.0 + kappa) - 1.0
     setup = _FlatSetup(rig, pressure, d, speed, spin, settings=rig.config.settings(pressure), slip_angle=alpha,
@@ -571,18 +581,58 @@ def run_entry(rig, entry, options, progress=None):
     a point that raises is recorded (:func:`failed_point`: NaN loads, not settled, the
     error kept), not raised: the points are independent runs, and one that fails (a load
     the press-down cannot carry, a Newton failure) does not take the sweep down."""
-    sweep, load, k, a, g = entry
+    sweep, load, k, a, g = entry[:5]
+    extra = {"deflection": entry[5]} if len(entry) > 5 and entry[5] is not None else {}
     w0, c0 = time.perf_counter(), time.process_time()
     try:
-        return point(rig, load, k, a, g, sweep=sweep, progress=progress, **options)
+        return point(rig, load, k, a, g, sweep=sweep, progress=progress, **options, **extra)
     except Exception as exc:        # noqa: BLE001 (any failure of one point is that point's record)
         return failed_point(entry, exc, time.perf_counter() - w0, time.process_time() - c0)
+
+
+def _run_stage(rig, entries, options, n, scheduler, progress, say, dashboard_address):
+    """The plan ``entries`` run serially (``n`` = 1, no scheduler) or on Dask
+    (:func:`tire_core.rig.parallel.run_points`): (points, how they ran)."""
+    from . import parallel as P
+    if n == 1 and scheduler is None:
+        w0 = time.perf_counter()
+        points = []
+        for i, e in enumerate(entries):
+            cb = None if progress is None else (lambda f, i=i: progress((i + f) / len(entries)))
+            points.append(run_entry(rig, e, options, cb))
+        return points, {"workers": 1, "scheduler": None, "dashboard": None, "wall [s]": time.perf_counter() - w0}
+    return P.run_points(rig, entries, options, workers=n, scheduler=scheduler, progress=progress, say=say,
+                        dashboard_address=dashboard_address)
+
+
+def rolling_deflection(rig, pressure, load, camber, calibration):
+    """The deflection [m] at which the tire rolling free (kappa = alpha = 0, cambered by
+    ``camber``) carries ``load`` [N]: from the ``calibration`` point (a
+    :class:`FlatPoint` rolled at the static press's deflection), one Newton step on its
+    measured rolling Fz with the slope of the static press-down curve there, ``d + (load
+    - Fz) / (dFz/dd)``.  None if the calibration failed or the slope is not positive."""
+    c = calibration
+    if c.error or not np.all(np.isfinite(c.force)) or not np.isfinite(c.deflection):
+        return None
+    res = press_curve(rig, pressure, camber)
+    d, f = res.deflection, res.force[:, 2]
+    k = float(np.interp(c.deflection, 0.5 * (d[1:] + d[:-1]), np.diff(f) / np.diff(d)))
+    if not (np.isfinite(k) and k > 0):
+        return None
+    d1 = c.deflection + (load - float(c.force[2])) / k
+    return d1 if d1 > 0 else None
+
+
+#: load control of the flat track (:func:`flat_track`): "rolling", the free-rolling Fz on
+#: the target (a calibration roll per load and camber first); "static", the static press's
+LOAD_CONTROLS = ("rolling", "static")
 
 
 def flat_track(rig, loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_deg=GAMMAS_DEG,
                pressure=FLAT_PRESSURE, speed=FLAT_SPEED, distance=DISTANCE, max_distance=MAX_DISTANCE,
                window=WINDOW, tol=TOL, progress=None, keep_history=True, combined_alphas_deg=(),
-               combined_kappas=None, workers=None, scheduler=None, say=print, dashboard_address=":8787"):
+               combined_kappas=None, workers=None, scheduler=None, say=print, dashboard_address=":8787",
+               load_control="rolling"):
     """The flat-track sweeps at each load (:func:`plan`: kappa at alpha = gamma = 0, alpha
     at kappa = gamma = 0, gamma at kappa = alpha = 0, the free-rolling point shared, and
     the combined slip kappa at ``combined_alphas_deg``), each point rolled until it
@@ -594,24 +644,43 @@ def flat_track(rig, loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_de
     cluster (:mod:`tire_core.rig.parallel`; needs the ``sweep`` extra); serially (the
     default, and ``workers`` = 1) in this process.  Each point gives the same result
     either way.  ``say`` prints the runner's messages (the dashboard's address).
+
+    ``load_control`` "rolling" (the default) holds the free-rolling tire on the target
+    load, as a flat-track machine's load control does: for each load and camber a
+    calibration point (kappa = alpha = 0) rolls first at the static press's deflection,
+    and every point of that load and camber then rolls at the deflection that one Newton
+    step on its rolling Fz gives (:func:`rolling_deflection`; the rolling Fz at the
+    static deflection was 12-17 % above the target on the calibrated tire, 48 x 10).
+    Under slip the deflection is held, so Fz moves with the slip as on a machine in
+    position control.  "static": every point at the static press's deflection.
     Returns a :class:`FlatTrackResult` with the characteristic numbers."""
     from . import parallel as P
     rig = as_rig(rig)
+    if load_control not in LOAD_CONTROLS:
+        raise ModelError(f"load_control = {load_control!r} is not one of {', '.join(LOAD_CONTROLS)}")
     entries = plan(loads, kappas, alphas_deg, gammas_deg, combined_alphas_deg, combined_kappas)
     loads = [float(f) for f in loads]
     n = P.check_runner(workers, scheduler)
     options = {"pressure": pressure, "speed": speed, "distance": distance, "max_distance": max_distance,
                "window": window, "tol": tol, "keep_history": keep_history}
-    if n == 1 and scheduler is None:
-        points = []
-        for i, e in enumerate(entries):
-            cb = None if progress is None else (lambda f, i=i: progress((i + f) / len(entries)))
-            points.append(run_entry(rig, e, options, cb))
-        runner = {"workers": 1, "scheduler": None, "dashboard": None}
-    else:
-        points, runner = P.run_points(rig, entries, options, workers=n, scheduler=scheduler, progress=progress,
-                                      say=say, dashboard_address=dashboard_address)
-    runner["points cpu [s]"] = float(sum(p.cpu for p in points))
+    calibration = []
+    total = len(entries)
+    if load_control == "rolling":
+        pairs = sorted({(e[1], e[4]) for e in entries})
+        cal_entries = [("calibration", load, 0.0, 0.0, g) for load, g in pairs]
+        total += len(cal_entries)
+        cb = None if progress is None else (lambda f: progress(f * len(cal_entries) / total))
+        calibration, cal_run = _run_stage(rig, cal_entries, dict(options, keep_history=False), n, scheduler, cb,
+                                          say, dashboard_address)
+        defl = {(c.load, c.gamma): rolling_deflection(rig, pressure, c.load, c.gamma, c) for c in calibration}
+        entries = [e + (defl.get((e[1], e[4])),) for e in entries]
+    start = total - len(entries)
+    cb = None if progress is None else (lambda f: progress((start + f * len(entries)) / total))
+    points, runner = _run_stage(rig, entries, options, n, scheduler, cb, say, dashboard_address)
+    if calibration:
+        runner["wall [s]"] = runner.get("wall [s]", 0.0) + cal_run.get("wall [s]", 0.0)
+        runner["calibration points"] = len(calibration)
+    runner["points cpu [s]"] = float(sum(p.cpu for p in points) + sum(p.cpu for p in calibration))
     tor = rig.on_rim(pressure)
     cfg = rig.config.settings(pressure)
     settings = {"friction coefficient": cfg.contact.friction.coefficient,
@@ -620,6 +689,12 @@ def flat_track(rig, loads=LOADS, kappas=KAPPAS, alphas_deg=ALPHAS_DEG, gammas_de
                 "settling tolerance": tol, "settling floor [share of Fz]": FLOOR_SHARE,
                 "distance before the first check [m]": distance, "largest distance [m]": max_distance,
                 "averaging window [m]": window}
+    settings["load control"] = load_control
+    if calibration:
+        settings["load control calibration"] = [
+            {"Fz target [N]": c.load, "gamma [deg]": _deg(c.gamma), "static deflection [m]": c.deflection,
+             "static Fz [N]": c.static_fz, "rolling Fz there [N]": float(c.force[2]), "rolling deflection [m]": defl.get((c.load, c.gamma)),
+             "error": c.error} for c in calibration]
     res = FlatTrackResult(float(pressure), float(speed), loads, points, [], float(tor.unloaded_radius), rig.mesh,
                           rig.config.dt, settings, runner=runner)
     res.characteristic = characteristic(res)
