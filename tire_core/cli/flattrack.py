@@ -413,10 +413,15 @@ def plots(out, doc, params=None, name="flat_track.png"):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
+    return _save(fig, plt, out, name, doc, "Flat track", f", dt {doc['rolling time step [s]']:g} s "
+                 f"(tire_core.lateral's signs: alpha > 0 heading left)")
+
+
+def _save(fig, plt, out, name, doc, what, rest):
+    """Title ``what``, pressure, speed, mesh and ``rest``; write ``out/name``; its path."""
     mesh = doc.get("mesh [around x across]", ["?", "?"])
-    fig.suptitle(f"Flat track, {doc['pressure [Pa]'] / 1e5:g} bar, {doc['speed [m/s]']:g} m/s, mesh {mesh[0]} x "
-                 f"{mesh[1]}, dt {doc['rolling time step [s]']:g} s (tire_core.lateral's signs: alpha > 0 heading "
-                 f"left)", fontsize=9)
+    fig.suptitle(f"{what}, {doc['pressure [Pa]'] / 1e5:g} bar, {doc['speed [m/s]']:g} m/s, mesh {mesh[0]} x "
+                 f"{mesh[1]}{rest}", fontsize=9)
     fig.tight_layout()
     path = os.path.join(out, name)
     fig.savefig(path, dpi=110)
@@ -464,14 +469,8 @@ def plot_combined(out, doc, params=None, name="flat_track_combined.png"):
         ax.set(xlabel="slip ratio kappa", ylabel=key, title=f"{key.split()[0]}(kappa) at fixed alpha, gamma = 0")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    mesh = doc.get("mesh [around x across]", ["?", "?"])
-    fig.suptitle(f"Combined slip, {doc['pressure [Pa]'] / 1e5:g} bar, {doc['speed [m/s]']:g} m/s, mesh {mesh[0]} x "
-                 f"{mesh[1]} (open markers: not settled; tire_core.lateral's alpha > 0 heading left)", fontsize=9)
-    fig.tight_layout()
-    path = os.path.join(out, name)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, plt, out, name, doc, "Combined slip",
+                 " (open markers: not settled; tire_core.lateral's alpha > 0 heading left)")
 
 
 def main(argv):
