@@ -268,10 +268,12 @@ def test_invalid_inputs_give_fmi2error_naming_the_value(md, unzipdir, vr, first_
 
 @pytest.mark.parametrize("par, value, message", [
     ("road.type", "gravel", "road.type = 'gravel'"),
-    ("contact.friction_model", "sticky", "friction model 'sticky' is not one of brush, viscous"),
+    ("contact.friction_model", "sticky", "friction model 'sticky' is not one of brush, viscous (FMU parameter "
+                                         "contact.friction_model, setting contact.friction.model)"),
     ("contact.tread_stiffness", -1.0, "tread stiffness = -1.0 must be finite and > 0"),
-    ("rim.spin", "wheel", "wheel spin 'wheel' is not one of input, free"),
-    ("rim.spin_inertia", 0.0, "spin inertia 0.0 must be a finite number > 0"),
+    ("rim.extrapolation", "third", "(FMU parameter rim.extrapolation, setting solver.rim_extrapolation)"),
+    ("rim.spin", "wheel", "wheel spin (rim.spin) 'wheel' is not one of input, free"),
+    ("rim.spin_inertia", 0.0, "spin inertia (rim.spin_inertia) 0.0 must be a finite number > 0"),
 ])
 def test_bad_parameters_fail_initialization_with_an_error(md, unzipdir, vr, first_contact, par, value, message):
     t = Tire(md, unzipdir, vr, **{par: value})

@@ -87,7 +87,7 @@ def test_bad_spin_values_are_refused_naming_them(paper):
     s = for_tire(paper, COSIM_SETTINGS)
     with pytest.raises(ModelError, match=r"'wheel' is not one of input, free"):
         TireForceElement(paper, s, spin="wheel")
-    with pytest.raises(ModelError, match=r"spin inertia -1.0 must be a finite number > 0"):
+    with pytest.raises(ModelError, match=r"spin inertia \(rim.spin_inertia\) -1.0 must be a finite number > 0"):
         TireForceElement(paper, s, spin="free", spin_inertia=-1.0)
     el = _air(paper, spin="input")
     with pytest.raises(ModelError, match=r"drive torque 10.0 N m needs the free spin"):

@@ -130,12 +130,12 @@ class TireForceElement(TireOnRim):
 
     def __init__(self, tire, settings=None, road=None, spin="input", spin_inertia=SPIN_INERTIA):
         if not isinstance(spin, str) or spin not in SPINS:
-            raise ModelError(f"wheel spin {spin!r} is not one of {', '.join(SPINS)} (input: the rim inputs give "
+            raise ModelError(f"wheel spin (rim.spin) {spin!r} is not one of {', '.join(SPINS)} (input: the rim inputs give "
                              f"it; free: the wheel spins on its bearing with rim.spin_inertia)")
         if (isinstance(spin_inertia, bool) or not isinstance(spin_inertia, (int, float, np.floating))
                 or not np.isfinite(spin_inertia) or spin_inertia <= 0):
-            raise ModelError(f"spin inertia {spin_inertia!r} must be a finite number > 0 [kg m^2] (rim, hub and "
-                             f"brake about the axle; default {SPIN_INERTIA}, the quarter car's)")
+            raise ModelError(f"spin inertia (rim.spin_inertia) {spin_inertia!r} must be a finite number > 0 "
+                             f"[kg m^2] (rim, hub and brake about the axle; default {SPIN_INERTIA}, the quarter car's)")
         super().__init__(tire, settings, road)
         self.spin = spin
         self.spin_inertia = float(spin_inertia)

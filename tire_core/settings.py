@@ -250,8 +250,15 @@ class Settings:
     def from_fmu(cls, parameters):
         """Settings from FMU parameters by name (:data:`FMU_NAMES`); names that are not
         settings (mesh, road, tire, init) are ignored, missing ones take the FMU's
-        defaults (:data:`COSIM_SETTINGS`)."""
-        return COSIM_SETTINGS.with_(**{FMU_NAMES[k]: v for k, v in parameters.items() if k in FMU_NAMES})
+        defaults (:data:`COSIM_SETTINGS`).  A bad value's error names the FMU parameter
+        beside the setting it sets."""
+        try:
+            return COSIM_SETTINGS.with_(**{FMU_NAMES[k]: v for k, v in parameters.items() if k in FMU_NAMES})
+        except ModelError as exc:
+            msg = str(exc)
+            for k, path in FMU_NAMES.items():
+                msg = msg.replace(f"(setting {path})", f"(FMU parameter {k}, setting {path})")
+            raise ModelError(msg) from None
 
     def fmu_values(self):
         """``{FMU parameter name: value}`` of these settings."""
