@@ -158,7 +158,8 @@ def run_sweeps(a):
     config = RigSettings.with_settings(dict(a.settings), dt=a.dt)
     tire = build_tire(a.tire, a.size, *a.mesh)
     rig = Rig(tire, settings=config)
-    print(f"tire {tire.definition.name} ({tire.definition.size}), mesh {a.mesh[0]} x {a.mesh[1]}: "
+    print(f"tire {tire.definition.name} ({tire.definition.size}, {tire.definition.source})"
+          f", mesh {a.mesh[0]} x {a.mesh[1]}: "
           f"{tire.model.n_dof} unknowns; {a.pressure / 1e5:g} bar, {a.speed:g} m/s, dt {a.dt:g} s")
     bar, close = _bar(100, "flat track")
     shown = [-1]
@@ -413,6 +414,9 @@ def plots(out, doc, params=None, name="flat_track.png"):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, f"no {sweep} sweep in this run\n(fewer than two points at a load)", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=9, color="0.4")
     return _save(fig, plt, out, name, doc, "Flat track", f", dt {doc['rolling time step [s]']:g} s "
                  f"(tire_core.lateral's signs: alpha > 0 heading left)")
 

@@ -72,7 +72,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     tire = build_tire(a.tire, a.size, a.around, a.across)
-    print(f"tire {tire.definition.name} ({tire.definition.size}): {tire.model.n_elements} elements, "
+    print(f"tire {tire.definition.name} ({tire.definition.size}, {tire.definition.source})"
+          f": {tire.model.n_elements} elements, "
           f"{tire.model.n_dof} unknowns, mass {tire.mass():.2f} kg, outer radius {tire.outer_radius * 1e3:.1f} mm")
 
     curves = {}

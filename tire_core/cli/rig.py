@@ -135,7 +135,8 @@ def main(argv=None):
         return 2
     tire = build_tire(a.tire, a.size, *a.mesh)
     rig = Rig(tire, settings=config)
-    print(f"tire {tire.definition.name} ({tire.definition.size}), mesh {a.mesh[0]} x {a.mesh[1]}: "
+    print(f"tire {tire.definition.name} ({tire.definition.size}, {tire.definition.source})"
+          f", mesh {a.mesh[0]} x {a.mesh[1]}: "
           f"{tire.model.n_dof} unknowns, mass {tire.mass():.2f} kg")
     law = R.rolling_tests.damping_law(rig.config.base)   # (with the tire's own settings under the user's)
     print(f"material damping: Kelvin-Voigt {law['Kelvin-Voigt damping time [s]']:g} s, viscoelastic loss factor "
